@@ -432,20 +432,32 @@ def test_fast_filter_projects_on_the_four_stator_rotor_modes(vehicle_filter):
     assert np.allclose(f.P @ vec[:, ~fast], 0.0, atol=1e-8)
 
 
+def _term_scale(f, x, u, w) -> np.ndarray:
+    """Per state, the size of the terms the filter sums (|P||x| + |Ru||u| + |Rw||w|): the scale
+    of its round-off where they cancel, whatever BLAS kernel the machine picks."""
+    return np.abs(f.P) @ np.abs(x) + np.abs(f.Ru) @ np.abs(u) + np.abs(f.Rw) @ np.abs(w)
+
+
 def test_fast_filter_keeps_equilibria_and_slow_part_and_is_off_at_zero(vehicle_filter):
     ctrl, f = vehicle_filter
     plant = ctrl.plant
     rng = np.random.default_rng(11)
     u, w = rng.standard_normal(plant.B.shape[1]) * 500, rng.standard_normal(plant.Bw.shape[1]) * 1e-2
     x_eq = -np.linalg.solve(plant.A, plant.B @ u + plant.Bw @ w)
+    tol_eq = 1e-10 * _term_scale(f, x_eq, u, w)  # the terms cancel: P x_eq = -(Ru u + Rw w)
+    assert np.all(tol_eq < 1e-3 * np.max(np.abs(x_eq)))  # still far below the state's own size
     for gamma in (0.3, 0.9, 1.0):
-        assert np.allclose(f.apply(x_eq, u, w, gamma), x_eq, rtol=1e-9, atol=1e-12)
+        assert np.all(np.abs(f.apply(x_eq, u, w, gamma) - x_eq) <= gamma * tol_eq)
     x = x_eq + rng.standard_normal(plant.A.shape[0]) * 1e-3
     slow = np.eye(plant.A.shape[0]) - f.P
     full = f.apply(x, u, w, 1.0)
-    assert np.allclose(slow @ full, slow @ x, atol=1e-12)  # the slow modes untouched
-    assert np.allclose(f.P @ (full - x_eq), 0.0, atol=1e-9)  # fast part at its quasi-static value
-    assert np.allclose(f.apply(x, u, w, 0.4), x + 0.4 * (full - x), atol=1e-15)  # linear in γ
+    scale = _term_scale(f, x, u, w)
+    # the slow modes untouched: (I - P)(P x + Ru u + Rw w) = 0
+    assert np.all(np.abs(slow @ full - slow @ x) <= 1e-10 * (np.abs(slow) @ (np.abs(x) + scale)))
+    # the fast part at its quasi-static value
+    assert np.all(np.abs(f.P @ (full - x_eq)) <= 1e-10 * (np.abs(f.P) @ (np.abs(full) + np.abs(x_eq))))
+    # linear in γ
+    assert np.all(np.abs(f.apply(x, u, w, 0.4) - (x + 0.4 * (full - x))) <= 1e-12 * (np.abs(x) + scale))
     assert f.apply(x, u, w, 0.0) is x
 
 
