@@ -3,19 +3,29 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+LOCK   := requirements.lock
+UV     := uv==0.13.15
 FMU_SOURCES := $(shell find fmus -name '*.py' -not -path '*/__pycache__/*')
 FMU_STAMP   := build/fmus/.stamp
 SSP_SOURCES := $(shell find ssp -type f 2>/dev/null) $(shell find orchestrator -name '*.py' 2>/dev/null)
 SSP_STAMP   := build/ssp/.stamp
 
-.PHONY: venv fmus ssp run test bench lint clean distclean
+.PHONY: venv lock fmus ssp run test bench lint clean distclean
 
+# The environment is pinned by requirements.lock (every package, every platform), used as pip
+# constraints, so that a new release elsewhere cannot turn CI red; `make lock` refreshes it.
 venv: $(STAMP)
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q pip==26.3.1
+	$(BIN)/python -m pip install -q -c $(LOCK) -e '.[test]'
 	touch $@
+
+lock:
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q $(UV)
+	$(BIN)/uv pip compile pyproject.toml --extra test --extra sweep --universal --python-version 3.11 \
+		--upgrade --no-header --output-file $(LOCK)
 
 fmus: $(FMU_STAMP)
 $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
