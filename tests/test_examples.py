@@ -1,0 +1,56 @@
+"""The README's worked example of a controller of one's own (examples/skyhook), run as written."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import SSP_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def _readme_block(heading: str) -> str:
+    """The first fenced code block after ``heading`` in README.md."""
+    text = (ROOT / "README.md").read_text()
+    after = text[text.index(heading) :]
+    return re.search(r"```\n(.*?)```", after, flags=re.S).group(1)
+
+
+def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
+    assert (SSP_DIR / "IwmEv.ssp").exists()
+    script = _readme_block("A worked example, `examples/skyhook/`")
+    lines = [ln.split("  #", 1)[0].rstrip() for ln in script.replace("\\\n", " ").splitlines()]
+    lines = [ln for ln in lines if ln]
+    assert lines[-1].startswith("iwm-cosim compare . ")
+    # shortened (the scenario's RMS window opens at 1 s) and read back as JSON
+    lines[-1] += " --stop-time 2.5 --json > compare.json"
+    for name in ("build", "examples"):  # the README's lines run from the project folder
+        (tmp_path / name).symlink_to(ROOT / name)
+    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
+    proc = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", "\n".join(lines)],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ok: ." in proc.stdout and "Skyhook" in proc.stdout  # validate listed the new variant
+    fmu = tmp_path / "mine" / "resources" / "SkyhookController.fmu"
+    assert fmu.is_file()
+    report = json.loads((tmp_path / "mine" / "compare.json").read_text())
+    runs = {r["variant"]: r for r in report["runs"]}
+    assert set(runs) == {"Passive", "Pid", "Skyhook"}
+    assert all(r["status"] == "ok" for r in runs.values())
+    sky, passive = runs["Skyhook"]["metrics"], runs["Passive"]["metrics"]
+    # a skyhook damps the body: less body acceleration and pitch than passive, and it really
+    # acted (a controller whose forces never reached the vehicle would match passive exactly)
+    assert sky["bva_rms"] < 0.95 * passive["bva_rms"]
+    assert sky["pitch_rms"] < 0.95 * passive["pitch_rms"]
