@@ -81,11 +81,11 @@ def run(out_dir: Path) -> pd.DataFrame:
 def _plot(df: pd.DataFrame, k0: float | None, path: Path) -> Path:
     import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import figure
 
-    fig, ax = plt.subplots(figsize=(7.0, 4.6), dpi=120)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig = figure(figsize=(7.0, 4.6), dpi=120)
+    ax = fig.subplots()
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for n, (current, part) in enumerate(df.groupby("i_q", sort=True)):
         e_mm = part["ecc"].to_numpy() * 1e3
         c = colours[n % len(colours)]
@@ -101,7 +101,6 @@ def _plot(df: pd.DataFrame, k0: float | None, path: Path) -> Path:
     ax.legend(loc="upper left")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return path
 
 

@@ -1,4 +1,9 @@
-"""Time-trace plots of a recording (PNG, matplotlib's Agg backend, no display needed)."""
+"""Time-trace plots of a recording (PNG, matplotlib's Agg backend, no display needed).
+
+Figures are made with :func:`figure`, a :class:`matplotlib.figure.Figure` on its own Agg canvas:
+pyplot is never used, so plotting from a notebook or a GUI application neither switches the
+caller's backend nor leaves figures open in its pyplot state.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["plot_traces", "plot_convergence"]
+__all__ = ["figure", "plot_traces", "plot_convergence"]
 
 # One panel per group of like signals, in this order; anything else gets its own panels.
 _GROUPS = (
@@ -22,13 +27,18 @@ _GROUPS = (
 MAX_PANELS = 12
 
 
+def figure(**kwargs):
+    """A new :class:`matplotlib.figure.Figure` (``kwargs`` as for it) drawn by an Agg canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(**kwargs)
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
     """Plot every column of ``df`` against time, grouped into panels, with units on the axes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     units = df.attrs.get("units", {})
     panels, used = [], set()
     for name, cols in _GROUPS:
@@ -40,7 +50,8 @@ def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
         if c not in used:
             panels.append((c, [c]))
     panels = panels[:MAX_PANELS]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.9 * len(panels) + 0.6), sharex=True, squeeze=False)
+    fig = figure(figsize=(9, 1.9 * len(panels) + 0.6))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
     for ax, (name, cols) in zip(axes[:, 0], panels, strict=True):
         for c in cols:
             ax.plot(df.index, df[c], lw=0.8, label=c)
@@ -56,19 +67,14 @@ def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
 def plot_convergence(study: dict, path: str | Path) -> Path:
     """RE RMS against macro step for each coupling, with the monolithic reference, and every
     metric's worst relative error against the step (log-log): the convergence study's figure."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = figure(figsize=(10, 4))
+    ax1, ax2 = fig.subplots(1, 2)
     ref = study["reference"].get("re_rms")
     for coupling, marker in (("jacobian", "o"), ("zoh", "s")):
         runs = sorted((r for r in study["runs"] if r["coupling"] == coupling), key=lambda r: r["step"])
@@ -96,5 +102,4 @@ def plot_convergence(study: dict, path: str | Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -279,12 +279,10 @@ def _figure_controllers(results: dict, scenario: str, path: Path, title: str) ->
 
 
 def _panels(path: Path, title: str, panels, series) -> Path:
-    import matplotlib
+    from .plots import figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.8 * len(panels) + 0.6), sharex=True, squeeze=False)
+    fig = figure(figsize=(9, 1.8 * len(panels) + 0.6))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
     for ax, (col, name, unit, factor) in zip(axes[:, 0], panels, strict=True):
         for label, df in series:
             if col in df.columns:
@@ -297,7 +295,6 @@ def _panels(path: Path, title: str, panels, series) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
