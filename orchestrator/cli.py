@@ -587,10 +587,12 @@ def _validate_fmu(path: str) -> list[str]:
 
     if not Path(path).is_file():
         return [f"{path}: no such FMU"]
-    f = FmuFile(path)  # member checks and DOCTYPE refusal first
-    f.close()
-    problems = validate_fmu(str(path))
-    return [f"{path}: {one_line(p)}" for p in problems]
+    f = FmuFile(path)  # member checks (every member read), DOCTYPE refusal, extraction
+    try:
+        problems = validate_fmu(str(f.unzipdir))  # the checked copy, not the archive again
+    finally:
+        f.close()
+    return [f"{path}: {one_line(p).replace(str(f.unzipdir), path)}" for p in problems]
 
 
 def _validate_ssp(path: str) -> tuple[list[str], list[str]]:

@@ -83,6 +83,8 @@ class _Unit:
             np.multiply(raw, self.factor, out=vals)
             vals += self.offset
             vals[self.held_pos] = self.held_val
+            if not math.isfinite(vals.dot(vals)):  # a finite value the transformation overflowed
+                self._check_transformed(raw, vals, t)
         else:
             np.take(self.g, self.src_idx, out=vals)
             if not math.isfinite(vals.dot(vals)):
@@ -101,6 +103,20 @@ class _Unit:
                 self.slave.get(self.out_buf, t)
             else:
                 self.slave.get_each(self.out_buf, t)
+
+    def _check_transformed(self, raw: np.ndarray, vals: np.ndarray, t: float) -> None:
+        bad = np.flatnonzero(~np.isfinite(vals))
+        if not len(bad):
+            return
+        i = int(bad[0])
+        conn, producer = self.links[i]
+        raise SimulationError(
+            f"non-finite value {float(vals[i])!r} on connection {conn.label}, passed at t={t:.9g} s: "
+            f"its LinearTransformation (factor {conn.factor!r}, offset {conn.offset!r}) overflowed "
+            f"the output {float(raw[i])!r}",
+            time=t,
+            instance=producer.name,
+        )
 
     def _check(self, raw: np.ndarray, t: float) -> None:
         bad = np.flatnonzero(~np.isfinite(raw))
@@ -239,6 +255,14 @@ class Execution:
                 )
             if av.type != "Real" or bv.type != "Real":
                 raise UserError(f"{label}: connection {conn.label}: only Real connections are supported")
+            au = av.unit or comps[a].connectors[ac].unit
+            bu = bv.unit or comps[b].connectors[bc].unit
+            if not _same_unit(au, bu, self.system.units):
+                raise UserError(
+                    f"{label}: connection {conn.label}: connects {a}.{ac} [{au}] to {b}.{bc} [{bu}]: "
+                    "the units differ (the orchestrator converts no units; a LinearTransformation "
+                    "scales the value, not its unit)"
+                )
             if (b, bc) in feeding:
                 raise UserError(
                     f"{label}: input {b}.{bc} is connected twice ({feeding[(b, bc)]} and {conn.label})"
@@ -538,6 +562,40 @@ class Execution:
         self.close()
 
 
+def _same_unit(a: str | None, b: str | None, units: dict[str, dict]) -> bool:
+    """Whether unit names ``a`` and ``b`` are the same unit: equal names, or both defined in the
+    SSD's ``Units`` with the same base-unit exponents, factor and offset. A missing unit (``None``
+    or ``""``) says nothing and matches anything."""
+    if not a or not b or a == b:
+        return True
+    if a not in units or b not in units:
+        return False
+
+    def norm(d: dict) -> dict:
+        out = {k: float(v) for k, v in d.items()}
+        return {k: v for k, v in out.items() if v != (1.0 if k == "factor" else 0.0)}
+
+    return norm(units[a]) == norm(units[b])
+
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int
+
+
+def _bounds(var, v, full: str, origin: str):
+    """``v`` checked against the variable's declared ``min``/``max`` (FMI: outside is an error)."""
+    for attr, ok in (("min", lambda lim: v >= lim), ("max", lambda lim: v <= lim)):
+        raw = getattr(var, attr, None)
+        if raw is None:
+            continue
+        try:
+            lim = float(raw)
+        except (TypeError, ValueError):
+            continue
+        if not ok(lim):
+            raise UserError(f"{origin}: {full}: {v!r} is outside the FMU's declared range ({attr}={raw})")
+    return v
+
+
 def _coerce(var, value, full: str, origin: str):
     """``value`` as the Python type of FMU variable ``var`` (strings are parsed)."""
     kind = var.type
@@ -546,14 +604,23 @@ def _coerce(var, value, full: str, origin: str):
             v = float(value)
             if not math.isfinite(v):
                 raise ValueError
-            return v
+            return _bounds(var, v, full, origin)
         if kind in ("Integer", "Enumeration"):
             if isinstance(value, str):
-                return int(value)
-            f = float(value)
-            if f != int(f):
-                raise ValueError
-            return int(f)
+                v = int(value.strip())
+            elif isinstance(value, int):
+                v = int(value)
+            else:
+                f = float(value)
+                if f != int(f):
+                    raise ValueError
+                v = int(f)
+            if not INT32_MIN <= v <= INT32_MAX:
+                raise UserError(
+                    f"{origin}: {full}: {value!r} is outside the range of an FMI 2.0 {kind} "
+                    f"({INT32_MIN}..{INT32_MAX}); it would wrap to another value"
+                )
+            return _bounds(var, v, full, origin)
         if kind == "Boolean":
             if isinstance(value, str):
                 if value.strip().lower() not in ("true", "false", "1", "0"):

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
-from fmpy import calloc, extract, free, read_model_description
+from fmpy import calloc, free, read_model_description
 from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -26,7 +26,10 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2CoSimulation,
+    fmi2False,
     fmi2Real,
+    fmi2True,
     fmi2ValueReference,
 )
 from fmpy.logging import addLoggerProxy
@@ -34,7 +37,7 @@ from fmpy.logging import addLoggerProxy
 from .errors import SimulationError, UserError, one_line
 from .ssp import SspArchive, parse_xml
 
-__all__ = ["FmuFile", "RealBuffer", "Slave"]
+__all__ = ["FmuFile", "RealBuffer", "Slave", "resource_location"]
 
 log = logging.getLogger("orchestrator.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -63,6 +66,39 @@ def _dispatch(env, instance, status, category, message):
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
 
 
+def resource_location(unzipdir: str | Path, *, pythonfmu: bool) -> str:
+    """The ``fmuResourceLocation`` to pass to ``fmi2Instantiate`` for an FMU extracted to ``unzipdir``.
+
+    FMI 2.0 asks for a URI, and fmpy passes ``Path.as_uri()``, which percent-encodes every
+    character but letters, digits, ``-._~`` and ``/``. pythonfmu 0.7.0's ``fmi2Instantiate``
+    does not decode it: it removes ``file://`` and replaces ``%20`` by a space, nothing else, so
+    for a folder with any of ``[]=%#?;()!,+'@&$*:`` or a non-ASCII letter in its path it looks for
+    ``resources/slavemodule.txt`` in a folder that does not exist, finds no class, and calls a
+    null pointer (a segmentation fault, nothing on stderr). A pythonfmu FMU is therefore given
+    ``file://`` and the path as it is, which that binary reads correctly; any other FMU gets the
+    standard URI. Two paths cannot be expressed to pythonfmu's binary at all, and are refused
+    here, before any native code runs: one containing ``%20`` (it would become a space) and one
+    that is not valid UTF-8.
+    """
+    path = Path(unzipdir).absolute() / "resources"
+    if not pythonfmu:
+        return path.as_uri()
+    text = str(path)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise UserError(
+            f"cannot load a pythonfmu FMU extracted to {text!r}: the path is not valid UTF-8, which "
+            "pythonfmu's fmi2Instantiate cannot read (set TMPDIR to another folder)"
+        ) from None
+    if "%20" in text:
+        raise UserError(
+            f"cannot load a pythonfmu FMU extracted to {text!r}: the path contains '%20', which "
+            "pythonfmu's fmi2Instantiate turns into a space (set TMPDIR to another folder)"
+        )
+    return "file://" + text
+
+
 class FmuFile:
     """A checked FMU file, extracted once: model description and variables by name.
 
@@ -75,28 +111,46 @@ class FmuFile:
     def __init__(self, path: str | Path, *, label: str | None = None, tmpdir: Path | None = None):
         self.path = Path(path)
         self.label = label or str(self.path)
-        with SspArchive(self.path) as zf:  # the same member checks as an SSP archive
+        self._own_tmp = tmpdir is None
+        self.unzipdir: Path | None = None
+        if self.path.is_dir():
+            raise UserError(f"{self.label}: not an FMU file (a folder)")
+        with SspArchive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
             if "modelDescription.xml" not in zf:
                 raise UserError(f"{self.label}: not an FMU (no modelDescription.xml)")
-            parse_xml(zf.read("modelDescription.xml"), f"{self.label}!modelDescription.xml")
+            parse_xml(zf.read("modelDescription.xml"), zf.label("modelDescription.xml"))
             names = set(zf.names())
             slave_module = (
                 zf.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
                 if "resources/slavemodule.txt" in names
                 else None
             )
+            self.pythonfmu = slave_module is not None
+            # every member is read (and so decompressed and CRC-checked) here, with errors naming
+            # the member, before any native code runs
+            self.unzipdir = Path(tmpdir) if tmpdir is not None else Path(tempfile.mkdtemp(prefix="iwm_fmu_"))
+            try:
+                self.unzipdir.mkdir(parents=True, exist_ok=True)
+                for name in sorted(names):
+                    zf.file(name, self.unzipdir)
+            except BaseException:
+                self.close()
+                raise
         try:
-            self.md = read_model_description(str(self.path))
-        except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions for invalid FMUs
-            raise UserError(f"{self.label}: invalid modelDescription.xml: {one_line(exc)}") from None
-        if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
-            raise UserError(f"{self.label}: not an FMI 2.0 co-simulation FMU")
-        self._check_members(names, slave_module)
+            try:
+                self.md = read_model_description(str(self.unzipdir))
+            except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions for invalid FMUs
+                reason = one_line(exc).replace(str(self.unzipdir), self.label)
+                raise UserError(f"{self.label}: invalid modelDescription.xml: {reason}") from None
+            if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
+                raise UserError(f"{self.label}: not an FMI 2.0 co-simulation FMU")
+            self._check_members(names, slave_module)
+            self.resource_location = resource_location(self.unzipdir, pythonfmu=self.pythonfmu)
+        except BaseException:
+            self.close()
+            raise
         self.model_name = self.md.modelName
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self._own_tmp = tmpdir is None
-        self.unzipdir = Path(tmpdir or tempfile.mkdtemp(prefix="iwm_fmu_"))
-        extract(str(self.path), str(self.unzipdir))
 
     def _check_members(self, names: set[str], slave_module: str | None) -> None:
         """What loading needs, checked before any native code runs: the binary for this platform
@@ -127,7 +181,7 @@ class FmuFile:
         return listed
 
     def close(self) -> None:
-        if self._own_tmp:
+        if self._own_tmp and self.unzipdir is not None:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
@@ -230,12 +284,22 @@ class Slave:
         except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception (no/bad library)
             raise UserError(f"{self.label} ({self.fmu_file.label}): cannot load its binary: {exc}") from None
         addLoggerProxy(ctypes.byref(self._callbacks))  # (re)claims the proxy's one logger
-        try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
-        except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception when NULL
+        # fmpy's FMU2Slave.instantiate passes Path.as_uri(), which pythonfmu's binary cannot read
+        # for many legal paths (see resource_location); the same call with the location it reads
+        self.fmu.callbacks = self._callbacks
+        self.fmu.component = self.fmu.fmi2Instantiate(
+            self.name.encode("utf-8"),
+            fmi2CoSimulation,
+            md.guid.encode("utf-8"),
+            self.fmu_file.resource_location.encode("utf-8"),
+            ctypes.byref(self._callbacks),
+            fmi2False,
+            fmi2True,
+        )
+        if not self.fmu.component:
             self.fmu.freeLibrary()
             self.fmu = None
-            raise SimulationError(f"{self.label}: fmi2Instantiate failed: {exc}; {self.reason()}") from None
+            raise SimulationError(f"{self.label}: fmi2Instantiate failed (returned NULL): {self.reason()}")
         self.instantiated = True
         f = self.fmu._functions
         self._c = self.fmu.component

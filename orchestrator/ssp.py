@@ -25,9 +25,12 @@ and the element or parameter.
 from __future__ import annotations
 
 import io
+import lzma
+import math
 import posixpath
 import stat
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
@@ -66,6 +69,7 @@ ORDER_ANNOTATION = "org.iwm-cosim.ExecutionOrder"
 SCHEMAS = {"SSD": "SystemStructureDescription.xsd", "SSV": "SystemStructureParameterValues.xsd"}
 ROOTS = {"SSD": f"{{{NS['ssd']}}}SystemStructureDescription", "SSV": f"{{{NS['ssv']}}}ParameterSet"}
 DEFAULT_VARIANT = "SystemStructure"
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,18 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits()
+# What reading a corrupt member raises: a bad CRC or header (BadZipFile), a corrupt deflate stream
+# (zlib.error), a truncated one (EOFError), corrupt LZMA or bzip2 data (LZMAError, OSError).
+_READ_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    lzma.LZMAError,
+    EOFError,
+    OSError,
+    RuntimeError,
+    NotImplementedError,
+    ValueError,
+)
 
 # Entities, DTDs and the network are off; documents with a DOCTYPE are refused outright.
 _PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
@@ -139,49 +155,53 @@ class SspArchive:
     Args:
         path: the ``.ssp`` file or the unpacked folder.
         limits: size and count limits (:class:`Limits`).
+        label: how the archive is named in messages (default: its path), e.g. the member name of
+            an FMU in an SSP rather than the temporary copy it is read from.
     """
 
-    def __init__(self, path: str | Path, *, limits: Limits = DEFAULT_LIMITS):
+    def __init__(self, path: str | Path, *, limits: Limits = DEFAULT_LIMITS, label: str | None = None):
         self.path = Path(path)
+        self.name = label or str(self.path)
         self.limits = limits
         self._zip: zipfile.ZipFile | None = None
         if not self.path.exists():
-            raise SspError(f"{self.path}: no such SSP file or folder")
+            raise SspError(f"{self.name}: no such SSP file or folder")
         if self.path.is_dir():
             self._root = self.path.resolve()
             self._members = self._scan_folder()
         else:
             try:
                 self._zip = zipfile.ZipFile(self.path)
-            except (zipfile.BadZipFile, OSError) as exc:
-                raise SspError(f"{self.path}: not an SSP archive ({exc})") from None
+            except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+                kind = "an FMU" if self.name.lower().endswith(".fmu") else "an SSP archive"
+                raise SspError(f"{self.name}: not {kind} ({exc})") from None
             self._members = self._scan_zip()
 
     # -- scanning ------------------------------------------------------------------------------
     def _scan_zip(self) -> dict[str, zipfile.ZipInfo]:
         infos = self._zip.infolist()
         if len(infos) > self.limits.max_members:
-            raise SspError(f"{self.path}: {len(infos)} members, more than {self.limits.max_members}")
+            raise SspError(f"{self.name}: {len(infos)} members, more than {self.limits.max_members}")
         members: dict[str, zipfile.ZipInfo] = {}
         total = 0
         for info in infos:
-            name = _check_member_name(info.filename, str(self.path))
+            name = _check_member_name(info.filename, self.name)
             if name.endswith("/"):
                 continue
             if stat.S_ISLNK(info.external_attr >> 16):
-                raise SspError(f"{self.path}: member {name!r} is a symbolic link")
+                raise SspError(f"{self.name}: member {name!r} is a symbolic link")
             if info.flag_bits & 0x1:
-                raise SspError(f"{self.path}: member {name!r} is encrypted")
+                raise SspError(f"{self.name}: member {name!r} is encrypted")
             if name in members:
-                raise SspError(f"{self.path}: member {name!r} appears twice")
+                raise SspError(f"{self.name}: member {name!r} appears twice")
             if info.file_size > self.limits.max_member_bytes:
                 raise SspError(
-                    f"{self.path}: member {name!r} is {info.file_size} bytes, "
+                    f"{self.name}: member {name!r} is {info.file_size} bytes, "
                     f"more than {self.limits.max_member_bytes}"
                 )
             total += info.file_size
             if total > self.limits.max_total_bytes:
-                raise SspError(f"{self.path}: members total more than {self.limits.max_total_bytes} bytes")
+                raise SspError(f"{self.name}: members total more than {self.limits.max_total_bytes} bytes")
             members[name] = info
         return members
 
@@ -189,7 +209,7 @@ class SspArchive:
         members: dict[str, Path] = {}
         for p in sorted(self._root.rglob("*")):
             if len(members) >= self.limits.max_members:
-                raise SspError(f"{self.path}: more than {self.limits.max_members} files")
+                raise SspError(f"{self.name}: more than {self.limits.max_members} files")
             if p.is_file():
                 members[p.relative_to(self._root).as_posix()] = p
         return members
@@ -204,7 +224,7 @@ class SspArchive:
 
     def label(self, name: str) -> str:
         """How member ``name`` is named in messages."""
-        return f"{self.path}!{name}" if self._zip is not None else str(self.path / name)
+        return f"{self.name}!{name}" if self._zip is not None else str(Path(self.name) / name)
 
     def _folder_file(self, name: str) -> Path:
         p = (self._root / name).resolve()
@@ -225,7 +245,7 @@ class SspArchive:
         try:
             with self._zip.open(self._members[name]) as f:
                 data = f.read(limit + 1)
-        except (zipfile.BadZipFile, OSError, RuntimeError, NotImplementedError) as exc:
+        except _READ_ERRORS as exc:
             raise SspError(f"{self.label(name)}: cannot be read ({exc})") from None
         if len(data) > limit:
             raise SspError(f"{self.label(name)}: larger than {limit} bytes")
@@ -249,7 +269,7 @@ class SspArchive:
                     if copied > limit:
                         raise SspError(f"{self.label(name)}: larger than {limit} bytes")
                     dst.write(chunk)
-        except (zipfile.BadZipFile, OSError, RuntimeError, NotImplementedError) as exc:
+        except _READ_ERRORS as exc:
             raise SspError(f"{self.label(name)}: cannot be read ({exc})") from None
         return dest
 
@@ -263,7 +283,7 @@ class SspArchive:
         if not norm or norm.startswith(("/", "../")) or norm == ".." or "\\" in norm:
             raise SspError(f"{label}: {what} {uri!r} points outside the SSP")
         if norm not in self._members:
-            raise SspError(f"{label}: {what} {uri!r} not found in {self.path}")
+            raise SspError(f"{label}: {what} {uri!r} not found in {self.name}")
         return norm
 
     def close(self) -> None:
@@ -382,7 +402,13 @@ def _convert(kind: str, raw: str, label: str, name: str):
                 raise ValueError("not finite")
             return value
         if kind == "Integer":
-            return int(raw)
+            value = int(raw)
+            if not INT32_MIN <= value <= INT32_MAX:
+                raise SspError(
+                    f"{label}: parameter {name!r}: Integer value {raw!r} is outside the 32-bit range "
+                    f"of an FMI 2.0 Integer ({INT32_MIN}..{INT32_MAX})"
+                )
+            return value
         if kind == "Boolean":
             return raw.strip() in ("true", "1")
         if kind in ("String", "Enumeration"):
@@ -416,6 +442,21 @@ def _osp_annotations(element, path: str):
     for a in element.findall(f"{path}/ssc:Annotation", NS):
         if a.get("type") == OSP_ANNOTATION:
             yield a
+
+
+def _number_attr(el, attr: str, label: str, what: str, default: float | None = None) -> float | None:
+    """A finite number from attribute ``attr`` of ``el`` (``default`` when absent). The schemas
+    type these attributes xs:double, which admits NaN and INF: refused here, naming the element."""
+    raw = el.get(attr)
+    if raw is None:
+        return default
+    try:
+        value = float(raw)
+    except ValueError:
+        raise SspError(f"{label}: {what}: {attr}={raw!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SspError(f"{label}: {what}: {attr}={raw!r} must be a finite number")
+    return value
 
 
 def _float_attr(el, attr: str, label: str, what: str) -> float:
@@ -521,8 +562,9 @@ def read_system(path: str | Path | SspArchive, variant: str | None = None) -> Sy
             raise SspError(f"{label}: connection {conn.label}: system-level connectors are not supported")
         lt = c_el.find("ssc:LinearTransformation", NS)
         if lt is not None:
-            conn.factor = float(lt.get("factor", 1.0))
-            conn.offset = float(lt.get("offset", 0.0))
+            what = f"connection {conn.label}: ssc:LinearTransformation"
+            conn.factor = _number_attr(lt, "factor", label, what, 1.0)
+            conn.offset = _number_attr(lt, "offset", label, what, 0.0)
         for other in ("BooleanMappingTransformation", "IntegerMappingTransformation"):
             if c_el.find(f"ssc:{other}", NS) is not None:
                 raise SspError(f"{label}: connection {conn.label}: ssc:{other} is not supported")
@@ -549,16 +591,22 @@ def read_system(path: str | Path | SspArchive, variant: str | None = None) -> Sy
             system.order = names
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
-        if exp.get("startTime") is not None:
-            system.start_time = float(exp.get("startTime"))
-        if exp.get("stopTime") is not None:
-            system.stop_time = float(exp.get("stopTime"))
+        system.start_time = _number_attr(exp, "startTime", label, "DefaultExperiment")
+        system.stop_time = _number_attr(exp, "stopTime", label, "DefaultExperiment")
+        if system.stop_time is not None and not system.stop_time > (system.start_time or 0.0):
+            raise SspError(
+                f"{label}: DefaultExperiment: stopTime={exp.get('stopTime')!r} must be after "
+                f"startTime={exp.get('startTime', '0')!r}"
+            )
         for a in _osp_annotations(exp, "ssd:Annotations"):
             fs = a.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
             if fs is not None:
                 system.step_size = _float_attr(fs, "baseStepSize", label, "osp:FixedStepAlgorithm")
     for u in root.findall("ssd:Units/ssc:Unit", NS):
         bu = u.find("ssc:BaseUnit", NS)
+        what = f"unit {u.get('name')!r}: ssc:BaseUnit"
+        for attr in bu.attrib if bu is not None else {}:
+            _number_attr(bu, attr, label, what)
         system.units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
     return system
 

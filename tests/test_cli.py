@@ -25,7 +25,7 @@ def _system(fail_at: float = -1.0) -> bytes:
         Comp(
             "vehicle",
             "resources/Probe.fmu",
-            [("y", "output", "Real", "1")],
+            [("y", "output", "Real", "m")],
             [Binding(parameters=[("fail_at", "Real", fail_at, "s")])],
         ),
         Comp("g", "resources/ToyGain.fmu", [("u", "input", "Real", "m"), ("y", "output", "Real", "m")]),

@@ -40,7 +40,7 @@ def chain_ssd(*, probe_params=(), gain=3.0, factor=None, offset=None, sink_hint=
         Comp(
             "src",
             "resources/Probe.fmu",
-            [("y", "output", "Real", "1")],
+            [("y", "output", "Real", "m")],
             [Binding(parameters=list(probe_params))],
         ),
         Comp(
@@ -49,7 +49,7 @@ def chain_ssd(*, probe_params=(), gain=3.0, factor=None, offset=None, sink_hint=
             [("u", "input", "Real", "m"), ("y", "output", "Real", "m")],
             [Binding(parameters=[("gain", "Real", gain, None)])],
         ),
-        Comp("sink", "resources/Probe.fmu", [("u", "input", "Real", "1")], step_size_hint=sink_hint),
+        Comp("sink", "resources/Probe.fmu", [("u", "input", "Real", "m")], step_size_hint=sink_hint),
     ]
     conns = [Conn("src", "y", "g", "u", factor=factor, offset=offset), Conn("g", "y", "sink", "u")]
     return ssd_xml("Chain", comps, conns, stop_time=stop, step_size=H, units=kit.UNITS)
@@ -161,15 +161,12 @@ def test_parameter_type_unit_and_causality_are_checked(tmp_path, fmus):
             r"connection g\.y -> sunk\.u: no component 'sunk'",
         ),
         (
-            lambda s: s.replace(
-                b'<ssd:Connector name="u" kind="input">\n            <ssc:Real unit="1"/>',
-                b'<ssd:Connector name="w" kind="input">\n            <ssc:Real unit="1"/>',
-            ),
+            lambda s: b'<ssd:Connector name="w"'.join(s.rsplit(b'<ssd:Connector name="u"', 1)),
             r"component 'sink' \(Probe\): connector 'w' is not a variable of",
         ),
         (
             lambda s: s.replace(b'<ssc:Real unit="m"/>', b'<ssc:Real unit="mm"/>', 1),
-            r"component 'g' \(ToyGain\): connector 'u' has unit 'mm' but the FMU's is 'm'",
+            r"component 'src' \(Probe\): connector 'y' has unit 'mm' but the FMU's is 'm'",
         ),
         (
             lambda s: s.replace(b'name="y" kind="output"', b'name="y" kind="input"', 1),

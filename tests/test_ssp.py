@@ -33,7 +33,7 @@ def _probe_ssd(**kw) -> bytes:
         Comp(
             "p",
             "resources/Probe.fmu",
-            [("y", "output", "Real", "1")],
+            [("y", "output", "Real", "m")],
             [Binding(source="resources/p.ssv"), Binding(parameters=[("offset", "Real", 0.5, None)])],
             step_size_hint=kw.pop("hint", None),
         ),
@@ -73,7 +73,7 @@ def test_project_style_archive_validates_and_reads(ssp, tmp_path):
         assert [c.name for c in system.components] == ["p", "g"]
         p = system.component("p")
         assert p.source == "resources/Probe.fmu"
-        assert p.connectors["y"].unit == "1" and p.connectors["y"].type == "Real"
+        assert p.connectors["y"].unit == "m" and p.connectors["y"].type == "Real"
         assert [(q.name, q.value) for b in p.bindings for q in b.parameters] == [
             ("gain", 3.0),
             ("count", 7),
