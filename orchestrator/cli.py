@@ -16,6 +16,7 @@ import math
 import os
 import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -311,10 +312,24 @@ def _format_metrics(metrics: dict) -> list[str]:
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
-    result = _run_one(args, variant=args.variant, emc=not args.no_emc, label="run")
+    from .errors import RunInterrupted
+
+    out = _out_dir(args.out) if args.out else None
+    try:
+        result = _run_one(args, variant=args.variant, emc=not args.no_emc, label="run")
+    except RunInterrupted as exc:
+        result = exc.result
     summary = _clean(result.summary())
-    if args.out:
-        _write_outputs(Path(args.out), result, summary)
+    code = {"ok": 0, "interrupted": 130}.get(result.status, 1)
+    if out:
+        try:
+            _write_outputs(out, result, summary)
+        except KeyboardInterrupt:  # the metrics must not say "ok" for results not all written
+            summary.update(status="interrupted", error="interrupted while writing the results")
+            with contextlib.suppress(UserError):
+                _write_json(out / "metrics.json", summary)
+            print(f"{PROG} run: interrupted while writing to {out}; metrics.json says so", file=sys.stderr)
+            return 130
     if args.json:
         _emit(summary)
     else:
@@ -323,27 +338,24 @@ def cmd_run(args) -> int:
             f"{result.status}, {result.steps} steps of {result.step_size:g} s in {result.wall_s:.2f} s"
         )
         print("\n".join(_format_metrics(result.metrics)))
-    if result.status != "ok":
-        if "KeyboardInterrupt" in (result.error or ""):  # Ctrl-C or SIGTERM inside an FMU
-            t = getattr(result.exception, "time", None)
-            at = f" at t={t:.6g} s" if t is not None else ""
-            print(f"{PROG} run: interrupted{at}; what was recorded is kept", file=sys.stderr)
-            return 130
+    if code == 130:
+        t = getattr(result.exception, "time", None)
+        at = f" at t={t:.6g} s" if t is not None else ""
+        print(f"{PROG} run: interrupted{at}; what was recorded is kept", file=sys.stderr)
+    elif code:
         print(f"{PROG} run: simulation failed: {result.error}", file=sys.stderr)
-        return 1
-    return 0
+    return code
 
 
 def _write_outputs(out: Path, result, summary: dict) -> None:
+    """The recording, the plot, then ``metrics.json`` last and atomically: a ``metrics.json``
+    is only there once everything it describes is written."""
     from .observer import write_csv, write_parquet
 
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").unlink(missing_ok=True)  # a previous run's must not stand for this one
         write_parquet(result.recording, out / "recording.parquet")
         write_csv(result.recording, out / "recording.csv")
-        (out / "metrics.json").write_text(
-            json.dumps(summary, indent=1, allow_nan=False, default=_default) + "\n"
-        )
         if len(result.recording.index):
             from .plots import plot_traces
 
@@ -352,6 +364,7 @@ def _write_outputs(out: Path, result, summary: dict) -> None:
             )
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write results: {exc}") from None
+    _write_json(out / "metrics.json", summary)
 
 
 def cmd_compare(args) -> int:
@@ -423,6 +436,9 @@ def cmd_compare(args) -> int:
 
 def cmd_convergence(args) -> int:
     from .convergence import REFERENCE_STEP, convergence
+
+    if args.out:
+        _out_dir(args.out)
 
     steps = None
     if args.steps:
@@ -504,6 +520,7 @@ def cmd_paper(args) -> int:
 
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be at least 1")
+    _out_dir(args.out)
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     with contextlib.redirect_stdout(sys.stderr):
         report = paper_study(args.ssp, args.out, quick=args.quick, workers=args.workers, log=log)
@@ -527,22 +544,38 @@ def cmd_sweep(args) -> int:
     from .sweep import read_spec, sweep
 
     spec = read_spec(args.spec)
+    out = _out_dir(args.out) if args.out else None
 
     def progress(done, total, point):
         print(f"sweep: {done}/{total} {point['values']} emc={point['emc']}", file=sys.stderr, flush=True)
 
-    with contextlib.redirect_stdout(sys.stderr):
-        rows = sweep(spec, scheduler=args.scheduler, workers=args.workers, progress=progress)
+    rows, interrupted = None, False
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            rows = sweep(
+                spec,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                progress=progress,
+                out_csv=out / "sweep.csv" if out else None,
+            )
+    except KeyboardInterrupt:
+        interrupted = True
+    if interrupted:
+        where = f"; the finished points are in {out / 'sweep.csv'}" if out else ""
+        if out:
+            rows = pd.read_csv(out / "sweep.csv").to_dict("records")
+            _write_json(
+                out / "sweep.json", {"spec": spec.path, "points": _clean(rows), "status": "interrupted"}
+            )
+        print(f"{PROG} sweep: interrupted{where}", file=sys.stderr)
+        if args.json:
+            _emit({"spec": spec.path, "points": _clean(rows or []), "status": "interrupted"})
+        return 130
     failed = [r for r in rows if r["status"] != "ok"]
     report = {"spec": spec.path, "points": _clean(rows), "status": "ok" if not failed else "failed"}
-    if args.out:
-        out = Path(args.out)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            pd.DataFrame(rows).to_csv(out / "sweep.csv", index=False)
-            (out / "sweep.json").write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
-        except OSError as exc:
-            raise UserError(f"--out {out}: cannot write results: {exc}") from None
+    if out:
+        _write_json(out / "sweep.json", report)
     if args.json:
         _emit(report)
     else:
@@ -550,6 +583,31 @@ def cmd_sweep(args) -> int:
     for r in failed:
         print(f"{PROG} sweep: point failed: {r.get('error')}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _out_dir(text: str | Path) -> Path:
+    """``--out DIR``, created and checked writable before anything runs (an unusable folder is
+    bad input, not a finished run's results thrown away)."""
+    out = Path(text)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
+            pass
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
+    return out
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(json.dumps(obj, indent=1, allow_nan=False, default=_default) + "\n")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def cmd_validate(args) -> int:
@@ -662,14 +720,29 @@ def cmd_scenarios(args) -> int:
 def cmd_uef(args) -> int:
     from . import characteristic
 
-    with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
-        table = characteristic.run(Path(args.out))
+    out = _out_dir(args.out)
+    try:
+        with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
+            table = characteristic.run(out)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results: {exc}") from None
     if args.json:
         _emit(
             {"status": "ok", "units": table.attrs.get("units", {}), "rows": _clean(table.to_dict("records"))}
         )
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
+
+
+class _Formatter(logging.Formatter):
+    """The tool's own log lines as ``iwm-cosim: message``; a library's (Dask's, fmpy's) carry its
+    logger name and level instead, so they are not mistaken for the tool's."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        message = record.getMessage()
+        if record.name == "root" or record.name.split(".")[0] == "orchestrator":
+            return f"{PROG}: {message}"
+        return f"{record.name} {record.levelname}: {message}"
 
 
 # -- entry point -------------------------------------------------------------------------------
@@ -682,11 +755,10 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return int(exc.code or 0) if isinstance(exc.code, int) else 0
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_Formatter())
         logging.basicConfig(
-            level=logging.DEBUG if args.verbose else logging.WARNING,
-            format=f"{PROG}: %(message)s",
-            stream=sys.stderr,
-            force=True,
+            level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler], force=True
         )
         return args.func(args)
     except UserError as exc:

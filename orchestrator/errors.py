@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["UserError", "SspError", "SimulationError", "one_line"]
+__all__ = ["UserError", "SspError", "SimulationError", "RunInterrupted", "one_line"]
 
 
 def one_line(text: object) -> str:
@@ -30,3 +30,13 @@ class SimulationError(Exception):
         super().__init__(message)
         self.time = time
         self.instance = instance
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C or SIGTERM (exit code 130). A ``KeyboardInterrupt``, so it stops a
+    script as Ctrl-C does; ``result`` is the :class:`~orchestrator.scenarios.RunResult` with status
+    ``'interrupted'`` and what was recorded until then."""
+
+    def __init__(self, result):
+        super().__init__(result.error)
+        self.result = result

@@ -500,9 +500,21 @@ class Execution:
         )
 
     # -- running -------------------------------------------------------------------------------
+    MAX_STEPS = 10**9  # 1e6 s at 1 ms: weeks of wall time; more is a mistyped stop time or step
+
     def steps_for(self, stop_time: float) -> int:
-        """The number of macro steps from the start time to ``stop_time`` (a whole number)."""
-        return self._whole(float(stop_time) - self.start_time, f"run length (stop time {stop_time!r} s)")
+        """The number of macro steps from the start time to ``stop_time`` (a whole number, at most
+        :attr:`MAX_STEPS`)."""
+        stop_time = float(stop_time)
+        what = f"run length (stop time {stop_time!r} s)"
+        if not math.isfinite(stop_time) or stop_time <= self.start_time:
+            raise UserError(f"{what} must be a finite time after the start time {self.start_time!r} s")
+        if (stop_time - self.start_time) / self.step_size > self.MAX_STEPS:
+            raise UserError(
+                f"{what}: {(stop_time - self.start_time) / self.step_size:.3g} macro steps of "
+                f"{self.step_size!r} s, more than {self.MAX_STEPS:.0e}"
+            )
+        return self._whole(stop_time - self.start_time, what)
 
     def run(
         self,

@@ -22,7 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from . import metrics as met
-from .errors import SimulationError, UserError
+from .errors import RunInterrupted, SimulationError, UserError
 from .execution import Execution
 from .manipulator import NoEmc, SetValues, ZohCoupling
 from .observer import Observer
@@ -84,7 +84,8 @@ def vehicle_scenario(parameters: dict):
 @dataclass
 class RunResult:
     """What :func:`run` returns. ``status`` is ``'ok'`` or ``'failed'`` (then ``error`` says why
-    and ``recording`` holds what was recorded until the failure)."""
+    and ``recording`` holds what was recorded until the failure); ``'interrupted'`` comes with
+    :class:`~orchestrator.errors.RunInterrupted`, which carries the result."""
 
     status: str
     recording: pd.DataFrame
@@ -200,7 +201,24 @@ def prepared(
             if stop_time is None:
                 raise UserError(f"{system.label}: no stop time (no DefaultExperiment stopTime); give one")
             ex.steps_for(stop_time)  # a bad stop time is a user error before anything runs
+            if scen is not None:
+                _check_road(ex, scen, float(stop_time))
             yield Prepared(archive, system, ex, variant, scen, float(stop_time))
+
+
+def _check_road(ex: Execution, scen, stop_time: float) -> None:
+    """A stop time that would drive the vehicle off the end of its road fails only when it gets
+    there (maybe hours later): refused up front, from the scenario's reference speed."""
+    length = ex.parameter_values(SCENARIO_COMPONENT).get("road_length")
+    if not isinstance(length, float) or length <= 0:
+        return
+    distance = float(scen.distance(stop_time))
+    if distance > length:
+        raise UserError(
+            f"stop time {stop_time!r} s: at the scenario's reference speed the vehicle covers "
+            f"{distance:.6g} m, beyond the end of its road ({SCENARIO_COMPONENT}.road_length = "
+            f"{length:g} m); give a shorter stop time or a longer road"
+        )
 
 
 def run(
@@ -241,6 +259,8 @@ def run(
 
     Raises:
         UserError: bad input (named in the message). A failed simulation is returned instead.
+        RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
+            was recorded.
     """
     with prepared(
         ssp,
@@ -264,12 +284,18 @@ def run(
             status = "ok"
         except SimulationError as e:
             status, error, exc = "failed", str(e), e
+            if "KeyboardInterrupt" in error:  # Ctrl-C or SIGTERM while an FMU's Python code ran
+                status = "interrupted"
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM in the master's own code
+            t = ex.time if ex.time is not None else ex.start_time
+            status, error = "interrupted", f"interrupted at t={t:.9g} s"
+            exc = SimulationError(error, time=t)
         wall = time.perf_counter() - start
         df = observer.to_dataframe()
         window = met.clip_window(df, scen.analysis_window() if scen is not None else None)
         fishhook = scen is not None and scen.kind == "fishhook"
         metrics = met.compute_metrics(df, window, fishhook=fishhook) if status == "ok" else {}
-        return RunResult(
+        result = RunResult(
             status=status,
             recording=df,
             metrics=metrics,
@@ -286,3 +312,6 @@ def run(
             error=error,
             exception=exc,
         )
+        if status == "interrupted":
+            raise RunInterrupted(result)
+        return result

@@ -24,16 +24,19 @@ from __future__ import annotations
 
 import itertools
 import json
+import logging
 import math
+import os
+import tempfile
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import UserError
+from .errors import UserError, one_line
 from .scenarios import DEFAULT_SSP
 
-__all__ = ["SweepSpec", "read_spec", "points", "run_point", "sweep"]
+__all__ = ["SweepSpec", "read_spec", "points", "run_point", "check_spec", "row", "write_csv", "sweep"]
 
 _KEYS = {"ssp", "variant", "scenario", "stop_time", "step", "emc", "set", "grid"}
 
@@ -124,10 +127,11 @@ def points(spec: SweepSpec) -> list[dict]:
 
 
 def run_point(spec: SweepSpec, point: dict) -> dict:
-    """One point (on a worker): the run's status, error and metrics (no recording)."""
+    """One point (on a worker): the run's status, error and metrics (no recording). Never raises:
+    bad input is status ``error``, any other exception ``failed`` with its type and message."""
     from .scenarios import run
 
-    overrides = list(spec.fixed) + [f"{n}={v!r}" for n, v in point["values"].items()]
+    overrides = list(spec.fixed) + _overrides(point)
     try:
         r = run(
             spec.ssp,
@@ -139,8 +143,66 @@ def run_point(spec: SweepSpec, point: dict) -> dict:
             emc=point["emc"],
         )
     except UserError as exc:
-        return {"status": "error", "error": str(exc), "metrics": {}}
+        return {"status": "error", "error": one_line(exc), "metrics": {}}
+    except Exception as exc:  # noqa: BLE001 - one point's failure must not end the sweep
+        return {"status": "failed", "error": one_line(f"{type(exc).__name__}: {exc}"), "metrics": {}}
     return {"status": r.status, "error": r.error, "metrics": r.metrics, "wall_s": r.wall_s}
+
+
+def _overrides(point: dict) -> list[str]:
+    return [f"{n}={v!r}" for n, v in point["values"].items()]
+
+
+def check_spec(spec: SweepSpec) -> None:
+    """What every point shares, checked before any worker starts (a :class:`UserError` naming it):
+    the SSP, variant and scenario, the fixed overrides, the stop time and step, and every grid
+    value's name and type. Reads the SSP and its FMUs; instantiates nothing."""
+    from .manipulator import SetValues
+    from .scenarios import prepared
+
+    with prepared(
+        spec.ssp,
+        variant=spec.variant,
+        scenario=spec.scenario,
+        overrides=list(spec.fixed),
+        stop_time=spec.stop_time,
+        step_size=spec.step,
+    ) as prep:
+        for name, values in spec.grid.items():
+            SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
+
+
+def row(point: dict, result: dict | None) -> dict:
+    """The results-table row of ``point``: its swept values, ``emc``, ``status``, the metrics and,
+    for a point that did not succeed, ``error``. ``None``: not finished (status ``pending``)."""
+    res = result or {"status": "pending", "metrics": {}}
+    out = {**point["values"], "emc": point["emc"], "status": res["status"]}
+    out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})
+    if res.get("error"):
+        out["error"] = res["error"]
+    return out
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """Write ``rows`` to ``path`` atomically (a temporary file in the same folder, then renamed):
+    a reader, or a sweep killed while writing, sees the previous table or the new one."""
+    import pandas as pd
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        pd.DataFrame(rows).to_csv(tmp, index=False)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _quiet_dask_logs() -> None:
+    """Dask's INFO lines (cluster start and stop) are not the tool's: WARNING and above only."""
+    names = ["distributed"] + [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
+    for name in names:
+        logger = logging.getLogger(name)
+        if logger.getEffectiveLevel() < logging.WARNING:
+            logger.setLevel(logging.WARNING)
 
 
 def sweep(
@@ -149,45 +211,97 @@ def sweep(
     scheduler: str | None = None,
     workers: int = 2,
     progress: Callable[[int, int, dict], None] | None = None,
+    out_csv: str | Path | None = None,
 ) -> list[dict]:
     """Run every point on Dask: on the scheduler at ``scheduler`` (an address), else on a local
-    cluster of ``workers`` processes. Returns one row per point, in grid order."""
+    cluster of ``workers`` processes. Returns one row per point, in grid order.
+
+    A point that fails (bad parameter value, failed simulation, any exception, a worker that
+    crashed running it) is a row with its ``status`` and ``error``; the sweep goes on. With
+    ``out_csv``, the table is rewritten atomically each time a point finishes (unfinished points
+    have status ``pending``), so an interrupted sweep (``KeyboardInterrupt``, raised again after
+    the table is written with the unfinished points marked ``interrupted``) keeps every finished
+    point. Errors that every point would share are raised first, before any worker starts
+    (:func:`check_spec`).
+    """
     try:
+        import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise UserError("sweep needs Dask: pip install 'iwm-cosim[sweep]'") from None
     todo = points(spec)
     if scheduler is None and workers < 1:
         raise UserError(f"--workers {workers}: must be at least 1")
+    check_spec(spec)
+    out_csv = Path(out_csv) if out_csv is not None else None
+    results: dict[int, dict] = {}
+
+    def table(unfinished: str = "pending") -> list[dict]:
+        return [row(pt, results.get(i, {"status": unfinished, "metrics": {}})) for i, pt in enumerate(todo)]
+
+    def save(unfinished: str = "pending") -> None:
+        if out_csv is not None:
+            write_csv(out_csv, table(unfinished))
+
+    _quiet_dask_logs()
+    save()
     cluster = None
+    scratch = tempfile.TemporaryDirectory(prefix="iwm_dask_")  # instead of ./dask-scratch-space
     try:
-        if scheduler is None:
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-            )
-            client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout="10s")
-            except OSError as exc:
-                raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-        with client:
-            futures = {client.submit(run_point, spec, pt, pure=False): i for i, pt in enumerate(todo)}
-            results: dict[int, dict] = {}
-            for done, fut in enumerate(as_completed(futures), start=1):
-                i = futures[fut]
-                results[i] = fut.result()
-                if progress is not None:
-                    progress(done, len(todo), todo[i])
+        # A point that crashes its worker is tried once more (by the loop below), not on every
+        # worker; one task per worker thread at a time, so a crash takes no bystander with it.
+        settings = {
+            "distributed.scheduler.allowed-failures": 0,
+            "distributed.scheduler.worker-saturation": 1.0,
+            "temporary-directory": scratch.name,
+        }
+        with dask.config.set(settings):
+            if scheduler is None:
+                cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    local_directory=scratch.name,
+                )
+                client = Client(cluster)
+            else:
+                try:
+                    client = Client(scheduler, timeout="10s")
+                except OSError as exc:
+                    raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+            with client:
+                futures = {client.submit(run_point, spec, pt, pure=False): i for i, pt in enumerate(todo)}
+                retried: set[int] = set()
+                done = 0
+                queue = as_completed(futures)
+                for fut in queue:
+                    i = futures.pop(fut)
+                    try:
+                        results[i] = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - KilledWorker (a crash), lost data, ...
+                        crashed = type(exc).__name__ == "KilledWorker"
+                        if crashed and i not in retried:  # it may have been a bystander: once more
+                            retried.add(i)
+                            again = client.submit(run_point, spec, todo[i], pure=False)
+                            futures[again] = i
+                            queue.add(again)
+                            continue
+                        what = "its worker crashed, twice" if crashed else "it raised"
+                        results[i] = {
+                            "status": "failed",
+                            "error": one_line(f"{what} ({type(exc).__name__}: {exc})"),
+                            "metrics": {},
+                        }
+                    done += 1
+                    save()
+                    if progress is not None:
+                        progress(done, len(todo), todo[i])
+    except BaseException:
+        save("interrupted")
+        raise
     finally:
         if cluster is not None:
             cluster.close()
-    rows = []
-    for i, pt in enumerate(todo):
-        res = results[i]
-        row = {**pt["values"], "emc": pt["emc"], "status": res["status"]}
-        row.update({k: v for k, v in res["metrics"].items() if k != "corners"})
-        if res.get("error"):
-            row["error"] = res["error"]
-        rows.append(row)
-    return rows
+        scratch.cleanup()
+    return table()

@@ -254,3 +254,225 @@ def test_the_largest_32_bit_integer_is_passed_unchanged(folder):
     with prepared(folder, overrides=["p.count=2147483647"], stop_time=0.001) as prep:
         prep.execution.initialize(0.001)
         assert prep.execution.get("p", "count") == 2147483647
+
+
+# -- 2. sweeps keep every finished point ------------------------------------------------------------
+def _spec(tmp_path: Path, ssp: Path, grid: str, **extra) -> Path:
+    spec = tmp_path / "spec.toml"
+    head = "".join(f"{k} = {v}\n" for k, v in extra.items())
+    spec.write_text(f'ssp = "{ssp}"\nstop_time = 0.01\n{head}[grid]\n{grid}\n')
+    return spec
+
+
+def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishes(capsys, tmp_path, folder):
+    import pandas as pd
+
+    grid = '"g.tau" = [0.1, -1.0]\n"p.crash_at" = [-1.0, 0.005]'
+    spec = _spec(tmp_path, folder, grid)
+    code, out, err = _cli(capsys, "sweep", spec, "--workers", "1", "--out", tmp_path / "out", "--json")
+    assert code == 1, err
+    rows = json.loads(out)["points"]
+    assert [(r["g.tau"], r["p.crash_at"]) for r in rows] == [
+        (0.1, -1.0),
+        (0.1, 0.005),
+        (-1.0, -1.0),
+        (-1.0, 0.005),
+    ]
+    assert [r["status"] for r in rows] == ["ok", "failed", "error", "error"]
+    assert "its worker crashed, twice (KilledWorker" in rows[1]["error"]
+    assert "tau must be positive" in rows[2]["error"]
+    table = pd.read_csv(tmp_path / "out" / "sweep.csv")
+    assert list(table["status"]) == ["ok", "failed", "error", "error"] and table["error"].isna().tolist() == [
+        True,
+        False,
+        False,
+        False,
+    ]
+    assert json.loads((tmp_path / "out" / "sweep.json").read_text())["status"] == "failed"
+
+
+def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_path):
+    import orchestrator.scenarios
+    from orchestrator.sweep import read_spec, row, run_point
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(orchestrator.scenarios, "run", boom)
+    spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'))
+    result = run_point(spec, {"emc": True, "values": {"g.gain": 1.0}})
+    assert result == {"status": "failed", "error": "RuntimeError: boom; second line", "metrics": {}}
+    assert row({"emc": True, "values": {"g.gain": 1.0}}, result)["error"] == "RuntimeError: boom; second line"
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"ssp": '"nowhere.ssp"'}, "nowhere.ssp: no such SSP file or folder"),
+        ({"scenario": '"medium"'}, "scenario 'medium'"),
+        ({"variant": '"Other"'}, "no variant 'Other'"),
+        ({"grid": '"g.gian" = [1.0]'}, "unknown parameter g.gian"),
+        ({"grid": '"p.count" = [1, 2.5]'}, "p.count: '2.5' is not a valid Integer value"),
+        ({"set": '["p.count=99999999999999"]'}, "outside the range of an FMI 2.0 Integer"),
+    ],
+)
+def test_errors_every_point_shares_fail_before_any_worker_starts(
+    capsys, monkeypatch, tmp_path, folder, change, message
+):
+    import distributed
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a Dask cluster was started")
+
+    monkeypatch.setattr(distributed, "LocalCluster", no_cluster)
+    change = dict(change)
+    grid = change.pop("grid", '"g.gain" = [1.0]')
+    if "ssp" in change:
+        folder = change.pop("ssp").strip('"')
+    spec = _spec(tmp_path, folder, grid, **change)
+    code, _, err = _cli(capsys, "sweep", spec, "--out", tmp_path / "out")
+    assert code == 2 and message in err, err
+    assert not (tmp_path / "out" / "sweep.csv").exists()
+
+
+def test_sweep_leaves_no_dask_files_and_prints_no_dask_info_lines(capsys, monkeypatch, tmp_path, folder):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    monkeypatch.chdir(tmp_path)
+    spec = _spec(tmp_path, folder, '"g.gain" = [1.0, 2.0]')
+    code, _, err = _cli(capsys, "sweep", spec, "--workers", "1")
+    assert code == 0, err
+    assert not [ln for ln in err.splitlines() if ln.startswith("iwm-cosim: ")], err  # the tool's prefix
+    assert "Scheduler at" not in err and "Start Nanny" not in err
+    assert not (tmp_path / "dask-scratch-space").exists() and list(tmp.iterdir()) == []
+
+
+def test_sigterm_during_a_sweep_exits_130_and_keeps_the_finished_points(tmp_path, folder):
+    import signal
+    import time
+
+    import pandas as pd
+
+    spec = _spec(tmp_path, folder, '"g.gain" = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]', stop_time=2.0)
+    spec.write_text(spec.read_text().replace("stop_time = 0.01\n", ""))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "sweep", str(spec), "--workers", "1", "--out", str(out)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            csv = out / "sweep.csv"
+            if csv.exists() and "ok" in set(pd.read_csv(csv)["status"]):
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    table = pd.read_csv(out / "sweep.csv")
+    assert list(table["g.gain"]) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    statuses = list(table["status"])
+    assert statuses[0] == "ok" and "interrupted" in statuses and set(statuses) <= {"ok", "interrupted"}
+    assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
+    assert "interrupted; the finished points are in" in err
+
+
+# -- 7. --out is checked before anything runs ------------------------------------------------------
+@pytest.mark.parametrize("where", ["file", "under_file"])
+@pytest.mark.parametrize("command", ["run", "convergence", "uef", "sweep", "paper"])
+def test_an_unusable_out_folder_is_bad_input_before_the_run(
+    capsys, monkeypatch, tmp_path, folder, where, command
+):
+    import orchestrator.scenarios
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("ran before checking --out")
+
+    monkeypatch.setattr(orchestrator.scenarios, "run", no_run)
+    (tmp_path / "f").write_text("a file")
+    out = tmp_path / "f" if where == "file" else tmp_path / "f" / "sub"
+    argv = {
+        "run": ["run", folder],
+        "convergence": ["convergence", folder],
+        "uef": ["uef"],
+        "sweep": ["sweep", _spec(tmp_path, folder, '"g.gain" = [1.0]')],
+        "paper": ["paper", folder],
+    }[command]
+    code, out_text, err = _cli(capsys, *argv, "--out", out)
+    assert code == 2, err
+    assert f"--out {out}: cannot write results there" in err and "internal error" not in err
+
+
+# -- interrupts: what was recorded is kept, and metrics.json never says "ok" for a partial write ------
+def test_an_interrupted_run_raises_with_the_partial_result(folder):
+    from orchestrator.errors import RunInterrupted
+
+    def progress(k, n, t):
+        if k == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted) as info:
+        run(folder, signals=["g.y"], progress=progress, stop_time=0.01)
+    r = info.value.result
+    assert isinstance(info.value, KeyboardInterrupt)
+    assert r.status == "interrupted" and r.steps == 5 and len(r.recording) == 6
+    assert "interrupted at t=0.005 s" in r.error
+
+
+def test_interrupted_while_writing_the_results_metrics_json_says_so(capsys, monkeypatch, tmp_path, folder):
+    import orchestrator.plots
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(orchestrator.plots, "plot_traces", interrupt)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.json").write_text('{"status": "ok"}')  # a previous run's
+    code, _, err = _cli(capsys, "run", folder, "--out", out)
+    assert code == 130, err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "interrupted" and "while writing" in metrics["error"]
+
+
+# -- 8. stop times that cannot end well are refused up front ---------------------------------------
+def test_a_stop_time_of_more_than_a_billion_steps_is_bad_input(capsys, folder):
+    code, _, err = _cli(capsys, "run", folder, "--stop-time", "1e300")
+    assert code == 2 and "stop time 1e+300 s" in err and "more than 1e+09" in err, err
+
+
+# -- the project's SSP: its vehicle's integer and step parameters, its road -------------------------
+@pytest.fixture(scope="module")
+def project_ssp():
+    from conftest import SSP_DIR
+
+    path = SSP_DIR / "IwmEv.ssp"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: run `make ssp` (make test does)")
+    return path
+
+
+def test_the_project_vehicle_refuses_a_64_bit_seed_and_a_step_that_never_ends(capsys, project_ssp):
+    base = ["run", project_ssp, "--variant", "Passive", "--scenario", "const_20", "--stop-time", "0.002"]
+    code, _, err = _cli(capsys, *base, "--set", "vehicle.road_seed=99999999999999")
+    assert code == 2 and "vehicle.road_seed: '99999999999999' is outside the range" in err, err
+    code, _, err = _cli(capsys, *base, "--set", "vehicle.h_max=1e-9")  # was: never left t = 0
+    assert code == 2 and "h_max must be >= 1e-06 s" in err and "--set vehicle.h_max=1e-9" in err, err
+
+
+def test_a_stop_time_beyond_the_end_of_the_road_is_bad_input_before_the_run(capsys, project_ssp):
+    code, _, err = _cli(
+        capsys, "run", project_ssp, "--variant", "Passive", "--scenario", "const_20", "--stop-time", "20"
+    )
+    assert code == 2, err
+    assert "stop time 20.0 s: at the scenario's reference speed the vehicle covers 400 m" in err
+    assert "vehicle.road_length = 300 m" in err

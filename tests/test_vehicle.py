@@ -425,6 +425,8 @@ def test_parameters_and_calls_are_validated():
         VehicleParams(contact_stiffness=1e10)
     with pytest.raises(ValueError, match="h_max"):
         VehicleParams(h_max=2e-3)
+    with pytest.raises(ValueError, match=r"h_max must be >= 1e-06 s"):  # 1e-9: a billion sub-steps a second
+        VehicleParams(h_max=1e-9)
     with pytest.raises(ValueError):
         VehicleParams(wheel_radius=-0.3)
     veh = Vehicle(P, flat(), constant(5.0))

@@ -57,6 +57,8 @@ __all__ = [
     "MAX_SUSPENSION_DEFLECTION",
 ]
 
+H_MAX_MIN = 1e-6  # s: the smallest internal step accepted (a 1 ms macro step is then 1000 sub-steps)
+
 # Where the model stops being a model: beyond these the vehicle fails instead of reporting garbage.
 MAX_BODY_ANGLE = 0.5  # rad (29°): roll/pitch kinematics are linearised
 MAX_SUSPENSION_DEFLECTION = 0.5  # m: linear suspension springs, no bump stops modelled
@@ -158,6 +160,8 @@ class VehicleParams:
             raise ValueError(
                 f"h_max must be <= 1 ms to resolve the ~100 Hz stator-rotor mode, got {self.h_max!r}"
             )
+        if self.h_max < H_MAX_MIN:  # 1000 sub-steps per 1 ms macro step already; 1e-9 never ends
+            raise ValueError(f"h_max must be >= {H_MAX_MIN:g} s (RK4 sub-steps per step), got {self.h_max!r}")
         w = self.contact_frequency
         if w * self.h_max > 2.0:
             v = self.vertical
