@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import faulthandler
 import json
 import logging
 import math
@@ -797,6 +798,7 @@ def entry() -> None:
     handlers. Everything is written and flushed before; :func:`main` itself returns normally, for
     callers in Python."""
     signal.signal(signal.SIGTERM, _terminate)
+    faulthandler.enable()  # a crash in native code says so on stderr, with the Python stack
     code = main()
     logging.shutdown()
     sys.stdout.flush()

@@ -237,6 +237,7 @@ def run(
     multiples: dict[str, int] | None = None,
     progress: Callable[[int, int, float], None] | None = None,
     batched: bool = True,
+    isolated: bool = False,
 ) -> RunResult:
     """Run one scenario of one SSP variant.
 
@@ -256,12 +257,33 @@ def run(
         multiples: component -> step multiple.
         progress: ``progress(k, n, t)`` callback.
         batched: ``False`` uses per-variable get/set (benchmark only).
+        isolated: run in a child process (:mod:`orchestrator.isolation`): the FMUs never load in
+            this one, so it needs no ``os._exit`` against pythonfmu's exit abort and survives a
+            crash in an FMU's native code (raised as :class:`SimulationError`). Same result.
 
     Raises:
         UserError: bad input (named in the message). A failed simulation is returned instead.
         RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
             was recorded.
     """
+    if isolated:
+        from .isolation import run_isolated
+
+        kwargs = dict(
+            variant=variant,
+            scenario=scenario,
+            overrides=list(overrides),
+            stop_time=stop_time,
+            step_size=step_size,
+            algorithm=algorithm,
+            emc=emc,
+            coupling=coupling,
+            signals=signals,
+            interval=interval,
+            multiples=multiples,
+            batched=batched,
+        )
+        return run_isolated(ssp, kwargs, progress)
     with prepared(
         ssp,
         variant=variant,

@@ -476,3 +476,29 @@ def test_a_stop_time_beyond_the_end_of_the_road_is_bad_input_before_the_run(caps
     assert code == 2, err
     assert "stop time 20.0 s: at the scenario's reference speed the vehicle covers 400 m" in err
     assert "vehicle.road_length = 300 m" in err
+
+
+# -- run(isolated=True): the same result from a child process -------------------------------------------
+def test_an_isolated_run_returns_the_same_result_as_in_process(folder):
+    seen = []
+    kwargs = dict(signals=["g.y", "p.y"], overrides=["g.gain=3"], stop_time=0.01)
+    child = run(folder, isolated=True, progress=lambda k, n, t: seen.append(k), **kwargs)
+    here = run(folder, **kwargs)
+    assert child.status == here.status == "ok" and child.steps == here.steps == 10
+    assert child.recording.equals(here.recording) and child.recording.attrs == here.recording.attrs
+    assert child.summary() | {"wall_s": 0} == here.summary() | {"wall_s": 0}
+    assert seen and seen[-1] == 10
+
+
+def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(folder):
+    from orchestrator.errors import SimulationError
+
+    with pytest.raises(UserError, match=r"unknown parameter g\.gian"):
+        run(folder, isolated=True, overrides=["g.gian=1"])
+    failed = run(folder, isolated=True, overrides=["p.fail_at=0.005"], signals=["g.y"])
+    assert failed.status == "failed" and "injected failure" in failed.error and len(failed.recording) == 6
+    assert isinstance(failed.exception, SimulationError) and failed.exception.instance == "p"
+    with pytest.raises(SimulationError, match=r"child process \(pid \d+\) died of signal SIGKILL"):
+        run(folder, isolated=True, overrides=["p.crash_at=0.005"])
+    with pytest.raises(TypeError, match="isolatd"):
+        run(folder, isolatd=True)
