@@ -285,12 +285,22 @@ class Execution:
         if step_size is None:
             step_size = self.system.step_size
         if step_size is None:
-            steps = [
-                f.md.defaultExperiment.stepSize
-                for f in self._fmu_files
-                if f.md.defaultExperiment is not None and f.md.defaultExperiment.stepSize
-            ]
-            step_size = min(float(s) for s in steps) if steps else 1e-3
+            steps = []
+            for f in self._fmu_files:
+                raw = f.md.defaultExperiment.stepSize if f.md.defaultExperiment is not None else None
+                if raw is None:
+                    continue
+                try:
+                    value = float(raw)
+                except ValueError:
+                    value = math.nan
+                if not (value > 0 and math.isfinite(value)):
+                    raise UserError(
+                        f"{f.label}: modelDescription.xml DefaultExperiment stepSize={raw!r} is not a "
+                        "positive finite number"
+                    )
+                steps.append(value)
+            step_size = min(steps) if steps else 1e-3
         step_size = float(step_size)
         if not (step_size > 0 and math.isfinite(step_size)):
             raise UserError(f"macro step {step_size!r} s must be a positive number")

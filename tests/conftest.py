@@ -36,7 +36,21 @@ class FmuRunner:
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=instance_name,
         )
-        self.fmu.instantiate(loggingOn=True)
+        # as the orchestrator instantiates (fmpy's percent-encoded URI crashes pythonfmu's binary
+        # for a temporary folder with URI-special characters in its path)
+        from ctypes import byref
+
+        from fmpy.fmi2 import defaultCallbacks, fmi2CoSimulation, fmi2False, fmi2True
+
+        from orchestrator.slave import resource_location
+
+        self.fmu.callbacks = defaultCallbacks
+        location = resource_location(self.unzipdir, pythonfmu=True).encode()
+        name, guid = instance_name.encode(), self.md.guid.encode()
+        self.fmu.component = self.fmu.fmi2Instantiate(
+            name, fmi2CoSimulation, guid, location, byref(defaultCallbacks), fmi2False, fmi2True
+        )
+        assert self.fmu.component, f"fmi2Instantiate of {path} returned NULL"
         self.time = 0.0
 
     def init(self, start_time: float = 0.0, **params):

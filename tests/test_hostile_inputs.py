@@ -264,6 +264,7 @@ def _spec(tmp_path: Path, ssp: Path, grid: str, **extra) -> Path:
     return spec
 
 
+@pytest.mark.slow
 def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishes(capsys, tmp_path, folder):
     import pandas as pd
 
@@ -349,6 +350,7 @@ def test_sweep_leaves_no_dask_files_and_prints_no_dask_info_lines(capsys, monkey
     assert not (tmp_path / "dask-scratch-space").exists() and list(tmp.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_sweep_exits_130_and_keeps_the_finished_points(tmp_path, folder):
     import signal
     import time

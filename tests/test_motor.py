@@ -62,7 +62,7 @@ def test_winding_is_a_balanced_tooth_coil_winding():
     assert np.angle(s[2] / s[0]) == pytest.approx(-2 * math.pi / 3)
     assert w.phase_axis[0] == pytest.approx(0.0, abs=1e-12)  # phase a's axis on tooth 0 (α = 0)
     # each slot holds two coil sides, so the net slot conductors of all phases sum to zero
-    np.testing.assert_allclose(w.slot_turns.sum(axis=0).sum(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(w.slot_turns.sum(axis=0).sum(), 0.0, atol=1e-12 * np.abs(w.slot_turns).sum())
 
 
 @pytest.mark.parametrize("slots, pole_pairs", [(51, 23), (12, 5), (9, 4), (39, 17)])
@@ -118,7 +118,7 @@ def test_phase_currents_invert_the_amplitude_invariant_park_transform():
         i_a, i_b, i_c = phase_currents(i_d, i_q, th)
         dq = 2 / 3 * (i_a + a * i_b + a * a * i_c) * np.exp(-1j * th)
         assert dq.real == pytest.approx(i_d) and dq.imag == pytest.approx(i_q)
-        assert i_a + i_b + i_c == pytest.approx(0.0, abs=1e-12)
+        assert i_a + i_b + i_c == pytest.approx(0.0, abs=1e-12 * (abs(i_a) + abs(i_b) + abs(i_c)))
 
 
 def test_no_load_fundamental_is_physically_sensible():
@@ -128,7 +128,7 @@ def test_no_load_fundamental_is_physically_sensible():
     # at the stator iron the slotless field is purely radial, and a north pole points inward
     _, b_r, b_t = no_load_harmonics(G, 5, G.r_stator)
     assert b_r[0] < 0
-    np.testing.assert_allclose(b_t, 0.0, atol=1e-12)
+    np.testing.assert_allclose(b_t, 0.0, atol=1e-12 * np.abs(b_r).max())  # scaled by the field
 
 
 def test_subdomain_field_tends_to_the_magnetic_circuit_limit():

@@ -23,19 +23,21 @@ def archive(tmp_path_factory):
     return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=ROOT / "ssp")
 
 
+@pytest.mark.slow
 def test_reference_agrees_with_itself_at_half_its_step(archive):
     common = dict(variant="Passive", scenario="const_20", stop_time=0.4)
     coarse = reference_run(archive, step=1e-4, **common)
     fine = reference_run(archive, step=5e-5, **common)
     err = relative_errors(coarse["metrics"], fine["metrics"])
-    for key in METRIC_KEYS:
-        assert abs(err[key]) < 1e-4, (key, err[key])  # its own error is far below the 2 % target
+    for key in METRIC_KEYS:  # measured: 2e-5 (pitch, the smallest RMS here) down to 2e-7 (bva)
+        assert abs(err[key]) < 5e-5, (key, err[key])  # far below the co-simulation's 0.35 %
     # and the recording has the orchestrator's columns, units and sample times
     df = coarse["recording"]
     assert df.attrs["units"]["vehicle.ecc_fl"] == "m" and df.attrs["units"]["uef_fl.force"] == "N"
     np.testing.assert_allclose(df.index.to_numpy(), np.arange(401) * 1e-3, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_reference_couples_the_uef_and_the_emc_switch_removes_it(archive):
     common = dict(variant="Passive", scenario="const_20", stop_time=0.3)
     on = reference_run(archive, **common)
@@ -51,16 +53,18 @@ def study(archive):
     return convergence(archive, scenario="const_20", stop_time=CONST_20_TEST, steps=[1e-3])
 
 
-def test_default_step_reproduces_the_reference_within_two_percent(study):
+@pytest.mark.slow
+def test_default_step_reproduces_the_reference_within_the_readmes_0_35_percent(study):
     assert study["default_step"] == 1e-3
     jac = next(r for r in study["runs"] if r["coupling"] == "jacobian")
-    for key in METRIC_KEYS:
-        assert abs(jac["rel_err"][key]) < 0.02, (key, jac["rel_err"][key])
+    for key in METRIC_KEYS:  # README: within 0.35 % on every metric (measured here: <= 0.03 %)
+        assert abs(jac["rel_err"][key]) < 0.0035, (key, jac["rel_err"][key])
     for corner, errs in jac["rel_err"]["corners"].items():
         for key, e in errs.items():
-            assert abs(e) < 0.02, (corner, key, e)
+            assert abs(e) < 0.0035, (corner, key, e)
 
 
+@pytest.mark.slow
 def test_interface_jacobian_beats_the_zero_order_hold_on_eccentricity(study):
     by = {r["coupling"]: r for r in study["runs"]}
     jac, zoh = abs(by["jacobian"]["rel_err"]["re_rms"]), abs(by["zoh"]["rel_err"]["re_rms"])
@@ -68,6 +72,7 @@ def test_interface_jacobian_beats_the_zero_order_hold_on_eccentricity(study):
     assert by["zoh"]["metrics"]["re_rms"] < study["reference"]["re_rms"]  # it understates RE
 
 
+@pytest.mark.slow
 def test_study_numbers_come_from_the_runs(study):
     ref = study["reference"]
     for r in study["runs"]:

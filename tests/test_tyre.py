@@ -219,7 +219,10 @@ def test_transient_slip_steady_state_is_the_steady_slip():
     )
     k, a = slip(vx, vy, w, r, v_low=MF.v_low)
     dk, da = transient_slip_rates(k, np.tan(a), vx, vy, w, r, MF)
-    assert np.allclose(dk, 0.0, atol=1e-12) and np.allclose(da, 0.0, atol=1e-12)
+    # zero as a difference of terms of the size of the speeds over the relaxation lengths
+    scale = (np.abs(vx) + np.abs(vy) + np.abs(w * r)) / min(MF.sigma_kappa, MF.sigma_alpha)
+    assert np.all(np.abs(dk) <= 1e-12 * scale)
+    assert np.all(np.abs(da) <= 1e-12 * scale)
 
 
 def test_transient_slip_relaxes_with_time_constant_sigma_over_v():

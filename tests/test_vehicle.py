@@ -84,6 +84,7 @@ def free_decay(veh: Vehicle, lam: complex, vec: np.ndarray, amplitude: float, ue
     return crossing_frequency(ts, ys), STATE_NAMES[k]
 
 
+@pytest.mark.slow
 def test_equilibrium_at_rest_for_10_s():
     veh = Vehicle(P, RoadProfile(RoadSpec(road_class="B")), constant(0.0))
     assert np.all(veh.derivatives(0.0, veh.state, Z4, Z4, no_uef) == 0.0)
@@ -93,6 +94,7 @@ def test_equilibrium_at_rest_for_10_s():
     assert np.max(np.abs(veh.x)) < 1e-9
 
 
+@pytest.mark.slow
 def test_free_decay_matches_linearised_eigenfrequencies():
     """Body, wheel-hop and stator-rotor modes of the vehicle against the shared linear vertical
     model (within 2 %) and the vehicle's own linearisation (within 0.3 %)."""
@@ -120,6 +122,7 @@ def test_free_decay_matches_linearised_eigenfrequencies():
     assert {"pitch", "roll", "zc"} <= set(seen)
 
 
+@pytest.mark.slow
 def test_passive_ride_at_20_m_s_class_b_road():
     """10 s at 20 m/s on class B, no UEF, no active force: DESIGN's reference magnitudes."""
     veh = Vehicle(P, RoadProfile(RoadSpec(road_class="B", seed=1)), constant(20.0, 10.0))
@@ -141,6 +144,7 @@ def test_passive_ride_at_20_m_s_class_b_road():
     assert np.all(np.abs(r[w, 5] - 20.0) < 0.05) and r[:, 6].max() == 0
 
 
+@pytest.mark.slow
 def test_steady_cornering_yaw_rate_matches_the_bicycle_model():
     v, delta = 15.0, 0.01
     sc = Scenario("turn", "fishhook", v, v, 30.0, steer_amplitude=delta, steer_rate=1.0, steer_dwell=20.0)
@@ -230,6 +234,7 @@ def test_driven_hard_it_never_produces_nan():
     assert np.abs(veh.ecc()).max() < 2 * P.gap
 
 
+@pytest.mark.slow
 def test_energy_is_conserved_without_dampers_road_and_horizontal_tyre_forces():
     """c_s = 0, flat road, vanishing friction and rolling resistance: the vertical motions couple to
     surge and sway only through the sprung mass's offset; total mechanical energy is constant."""
