@@ -1,7 +1,7 @@
 """The ``iwm-cosim`` command (DESIGN.md's command-line contract).
 
 Exit codes: 0 success, 2 user error (bad input, named in one line on stderr), 1 failed
-simulation. With ``--json`` a reporting command prints exactly one JSON object on stdout;
+simulation, 130 interrupted (Ctrl-C or SIGTERM; what was recorded is written). With ``--json`` a reporting command prints exactly one JSON object on stdout;
 progress, FMU warnings and errors go to stderr. Python-level prints of in-process FMUs are sent
 to stderr too, so stdout stays clean.
 """
@@ -50,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
         description="FMI co-simulation of the electromechanical coupling in in-wheel-motor EVs.",
-        epilog="Exit codes: 0 ok, 1 failed simulation, 2 bad input.",
+        epilog="Exit codes: 0 ok, 1 failed simulation, 2 bad input, 130 interrupted.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log FMU messages (stderr)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

@@ -40,3 +40,6 @@ class RunInterrupted(KeyboardInterrupt):
     def __init__(self, result):
         super().__init__(result.error)
         self.result = result
+
+    def __reduce__(self):  # pickled back from a process pool's worker with its result
+        return (type(self), (self.result,))

@@ -504,3 +504,18 @@ def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(folder):
         run(folder, isolated=True, overrides=["p.crash_at=0.005"])
     with pytest.raises(TypeError, match="isolatd"):
         run(folder, isolatd=True)
+
+
+def test_run_interrupted_pickles_with_its_result(folder):
+    import pickle
+
+    from orchestrator.errors import RunInterrupted
+
+    def progress(k, n, t):
+        if k == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted) as info:
+        run(folder, signals=["g.y"], progress=progress, stop_time=0.01)
+    back = pickle.loads(pickle.dumps(info.value))  # as from a process pool's worker (paper)
+    assert isinstance(back, RunInterrupted) and back.result.recording.equals(info.value.result.recording)
