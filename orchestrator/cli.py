@@ -1,9 +1,9 @@
 """The ``iwm-cosim`` command (DESIGN.md's command-line contract).
 
 Exit codes: 0 success, 2 user error (bad input, named in one line on stderr), 1 failed
-simulation, 130 interrupted (Ctrl-C or SIGTERM; what was recorded is written). With ``--json`` a reporting command prints exactly one JSON object on stdout;
-progress, FMU warnings and errors go to stderr. Python-level prints of in-process FMUs are sent
-to stderr too, so stdout stays clean.
+simulation, 130 interrupted (Ctrl-C or SIGTERM; what was recorded is written). With ``--json`` a
+reporting command prints exactly one JSON object on stdout; progress, FMU warnings and errors go
+to stderr. Python-level prints of in-process FMUs are sent to stderr too, so stdout stays clean.
 """
 
 from __future__ import annotations
