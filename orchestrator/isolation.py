@@ -3,8 +3,8 @@
 Why: a Python process that loaded pythonfmu 0.7.0 FMUs can abort at interpreter exit (a use after
 free in pythonfmu's exit-time destructor, see :func:`orchestrator.cli.entry`), and a crash in an
 FMU's native code takes its host process with it. Run in a child, the FMUs never load in the
-caller's process: the child (started with multiprocessing's ``spawn`` method, so it shares no
-state with the caller, notebooks included) sends the :class:`~orchestrator.scenarios.RunResult`
+caller's process: the child (a fresh Python interpreter, so it shares no state with the
+caller, notebooks included) sends the :class:`~orchestrator.scenarios.RunResult`
 back through a pipe and leaves through ``os._exit``.
 
 What comes back is what :func:`~orchestrator.scenarios.run` gives in-process: the same
@@ -16,10 +16,11 @@ A child that dies without a result (a crash in native code, killed) raises a
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import pickle
 import signal
+import struct
+import subprocess
 import sys
 
 from .errors import RunInterrupted, SimulationError
@@ -28,42 +29,53 @@ __all__ = ["run_isolated"]
 
 # How long the caller waits, after Ctrl-C, for the child to send what it recorded.
 INTERRUPT_GRACE_S = 60.0
+_HEADER = struct.Struct("!Q")
 
 
-def _child(conn, ssp, kwargs: dict, with_progress: bool) -> None:
-    """The child process: one run, its outcome sent as one message, then ``os._exit``."""
+def _send(fd: int, message) -> None:
+    data = pickle.dumps(message)
+    view = memoryview(_HEADER.pack(len(data)) + data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _read_exact(f, n: int) -> bytes | None:
+    data = f.read(n)
+    return data if data is not None and len(data) == n else None
+
+
+def _child_main() -> None:
+    """The child process (``python -c ...``, argument: the result pipe's descriptor): reads
+    ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome, leaves by ``os._exit``."""
     import faulthandler
 
-    from .errors import UserError
     from .scenarios import run
 
     faulthandler.enable()  # a crash in native code says so on the child's stderr
+    fd = int(sys.argv[1])
+    ssp, kwargs, with_progress = pickle.load(sys.stdin.buffer)
     if with_progress:
-        kwargs["progress"] = lambda k, n, t: conn.send(("progress", k, n, t))
+        kwargs["progress"] = lambda k, n, t: _send(fd, ("progress", k, n, t))
     try:
         message = ("result", run(ssp, **kwargs))
     except RunInterrupted as exc:
         message = ("interrupted", exc.result)
-    except UserError as exc:
-        message = ("raise", exc)
-    except BaseException as exc:  # noqa: BLE001 - everything goes back to the caller
+    except BaseException as exc:  # noqa: BLE001 - bad input and everything else go back to the caller
         message = ("raise", exc)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the message short
     try:
-        data = pickle.dumps(message)
-    except Exception as exc:  # noqa: BLE001 - an exception that does not pickle
-        data = pickle.dumps(("raise", RuntimeError(f"{type(message[1]).__name__}: {message[1]} ({exc})")))
-    try:
-        conn.send_bytes(data)
-        conn.close()
+        try:
+            _send(fd, message)
+        except Exception as exc:  # noqa: BLE001 - an exception that does not pickle
+            _send(fd, ("raise", RuntimeError(f"{type(message[1]).__name__}: {message[1]} ({exc})")))
     finally:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
 
 
-def _died(proc) -> SimulationError:
-    code = proc.exitcode
+def _died(proc: subprocess.Popen) -> SimulationError:
+    code = proc.returncode
     if code is not None and code < 0:
         try:
             how = f"of signal {signal.Signals(-code).name}"
@@ -79,36 +91,51 @@ def _died(proc) -> SimulationError:
 
 def run_isolated(ssp, kwargs: dict, progress=None):
     """:func:`orchestrator.scenarios.run` ``(ssp, **kwargs)`` in a child process (module
-    docstring); ``progress(k, n, t)`` is called here, with the child's progress."""
-    ctx = multiprocessing.get_context("spawn")
-    receiver, sender = ctx.Pipe(duplex=False)
-    proc = ctx.Process(
-        target=_child, args=(sender, ssp, dict(kwargs), progress is not None), name="iwm-cosim run"
-    )
-    proc.start()
-    sender.close()
-    message = None
+    docstring); ``progress(k, n, t)`` is called here, with the child's progress.
+
+    The child is a fresh ``python`` started with :mod:`subprocess` (not multiprocessing, whose
+    ``spawn`` re-imports the caller's main script: a script without an ``if __name__ ==
+    "__main__"`` guard would fail), with this process's ``sys.path``."""
+    read_fd, write_fd = os.pipe()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([p or os.getcwd() for p in sys.path]))
     try:
-        try:
-            message = _receive(receiver, progress)
-        except KeyboardInterrupt:
-            # Ctrl-C in a terminal reached the child too; from a notebook it did not: pass it on,
-            # then wait for what the child recorded
-            if proc.is_alive():
-                try:
-                    os.kill(proc.pid, signal.SIGINT)
-                except OSError:
-                    pass
-            if receiver.poll(INTERRUPT_GRACE_S):
-                message = _receive(receiver, None)
-            if message is None or message[0] != "interrupted":
-                raise
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "from orchestrator.isolation import _child_main; _child_main()",
+                str(write_fd),
+            ],
+            stdin=subprocess.PIPE,
+            pass_fds=(write_fd,),
+            env=env,
+        )
     finally:
-        receiver.close()
-        proc.join(timeout=INTERRUPT_GRACE_S)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
+        os.close(write_fd)
+    message = None
+    with os.fdopen(read_fd, "rb") as reader:
+        try:
+            proc.stdin.write(pickle.dumps((ssp, dict(kwargs), progress is not None)))
+            proc.stdin.close()
+        except BrokenPipeError:
+            pass  # the child died at once: reported below
+        try:
+            try:
+                message = _receive(reader, progress)
+            except KeyboardInterrupt:
+                # Ctrl-C in a terminal reached the child too; from a notebook it did not: pass
+                # it on, then wait for what the child recorded
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGINT)
+                message = _receive(reader, None)
+                if message is None or message[0] != "interrupted":
+                    raise
+        finally:
+            try:
+                proc.wait(timeout=INTERRUPT_GRACE_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
     if message is None:
         raise _died(proc)
     kind, payload = message
@@ -119,13 +146,15 @@ def run_isolated(ssp, kwargs: dict, progress=None):
     raise payload
 
 
-def _receive(receiver, progress):
+def _receive(reader, progress):
     """The child's final message (progress messages on the way go to ``progress``); ``None`` if
     the child died before sending it."""
     while True:
-        try:
-            data = receiver.recv_bytes()
-        except EOFError:
+        header = _read_exact(reader, _HEADER.size)
+        if header is None:
+            return None
+        data = _read_exact(reader, _HEADER.unpack(header)[0])
+        if data is None:
             return None
         message = pickle.loads(data)
         if message[0] == "progress":

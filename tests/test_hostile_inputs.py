@@ -519,3 +519,17 @@ def test_run_interrupted_pickles_with_its_result(folder):
         run(folder, signals=["g.y"], progress=progress, stop_time=0.01)
     back = pickle.loads(pickle.dumps(info.value))  # as from a process pool's worker (paper)
     assert isinstance(back, RunInterrupted) and back.result.recording.equals(info.value.result.recording)
+
+
+def test_an_isolated_run_works_from_a_plain_script_without_a_main_guard(tmp_path, folder):
+    script = tmp_path / "script.py"
+    script.write_text(
+        "from orchestrator import run\n"
+        f"r = run({str(folder)!r}, isolated=True, signals=['g.y'], stop_time=0.01)\n"
+        "print('status', r.status, r.steps)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-1] == "status ok 10"
