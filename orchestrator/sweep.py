@@ -256,52 +256,54 @@ def sweep(
             "temporary-directory": scratch.name,
         }
         with dask.config.set(settings):
-            if scheduler is None:
-                cluster = LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    local_directory=scratch.name,
-                )
-                client = Client(cluster)
-            else:
-                try:
-                    client = Client(scheduler, timeout="10s")
-                except OSError as exc:
-                    raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-            with client:
-                futures = {client.submit(run_point, spec, pt, pure=False): i for i, pt in enumerate(todo)}
-                retried: set[int] = set()
-                done = 0
-                queue = as_completed(futures)
-                for fut in queue:
-                    i = futures.pop(fut)
+            try:
+                if scheduler is None:
+                    cluster = LocalCluster(
+                        n_workers=workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        local_directory=scratch.name,
+                    )
+                    client = Client(cluster)
+                else:
                     try:
-                        results[i] = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - KilledWorker (a crash), lost data, ...
-                        crashed = type(exc).__name__ == "KilledWorker"
-                        if crashed and i not in retried:  # it may have been a bystander: once more
-                            retried.add(i)
-                            again = client.submit(run_point, spec, todo[i], pure=False)
-                            futures[again] = i
-                            queue.add(again)
-                            continue
-                        what = "its worker crashed, twice" if crashed else "it raised"
-                        results[i] = {
-                            "status": "failed",
-                            "error": one_line(f"{what} ({type(exc).__name__}: {exc})"),
-                            "metrics": {},
-                        }
-                    done += 1
-                    save()
-                    if progress is not None:
-                        progress(done, len(todo), todo[i])
-    except BaseException:
-        save("interrupted")
-        raise
+                        client = Client(scheduler, timeout="10s")
+                    except OSError as exc:
+                        raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+                with client:
+                    futures = {client.submit(run_point, spec, pt, pure=False): i for i, pt in enumerate(todo)}
+                    retried: set[int] = set()
+                    done = 0
+                    queue = as_completed(futures)
+                    for fut in queue:
+                        i = futures.pop(fut)
+                        try:
+                            results[i] = fut.result()
+                        except Exception as exc:  # noqa: BLE001 - KilledWorker (a crash), lost data, ...
+                            crashed = type(exc).__name__ == "KilledWorker"
+                            if crashed and i not in retried:  # it may have been a bystander: once more
+                                retried.add(i)
+                                again = client.submit(run_point, spec, todo[i], pure=False)
+                                futures[again] = i
+                                queue.add(again)
+                                continue
+                            what = "its worker crashed, twice" if crashed else "it raised"
+                            results[i] = {
+                                "status": "failed",
+                                "error": one_line(f"{what} ({type(exc).__name__}: {exc})"),
+                                "metrics": {},
+                            }
+                        done += 1
+                        save()
+                        if progress is not None:
+                            progress(done, len(todo), todo[i])
+            except BaseException:
+                save("interrupted")
+                raise
+            finally:
+                if cluster is not None:
+                    cluster.close()  # still under the settings: its scratch space is ours
     finally:
-        if cluster is not None:
-            cluster.close()
         scratch.cleanup()
     return table()

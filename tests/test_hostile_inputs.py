@@ -265,8 +265,12 @@ def _spec(tmp_path: Path, ssp: Path, grid: str, **extra) -> Path:
 
 
 @pytest.mark.slow
-def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishes(capsys, tmp_path, folder):
+def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishes(
+    capsys, monkeypatch, tmp_path, folder
+):
     import pandas as pd
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # a killed worker cannot remove its extraction folder
 
     grid = '"g.tau" = [0.1, -1.0]\n"p.crash_at" = [-1.0, 0.005]'
     spec = _spec(tmp_path, folder, grid)
@@ -492,8 +496,10 @@ def test_an_isolated_run_returns_the_same_result_as_in_process(folder):
     assert seen and seen[-1] == 10
 
 
-def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(folder):
+def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(monkeypatch, tmp_path, folder):
     from orchestrator.errors import SimulationError
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # the killed child cannot remove its extraction folder
 
     with pytest.raises(UserError, match=r"unknown parameter g\.gian"):
         run(folder, isolated=True, overrides=["g.gian=1"])
