@@ -1,4 +1,4 @@
-"""The ``iwm-cosim`` command (DESIGN.md's command-line contract).
+"""The ``iwm-cosim`` command (the command-line contract of docs/design.md, section 9).
 
 Exit codes: 0 success, 2 user error (bad input, named in one line on stderr), 1 failed
 simulation, 130 interrupted (Ctrl-C or SIGTERM; what was recorded is written). With ``--json`` a
@@ -25,7 +25,6 @@ from .errors import SimulationError, UserError, one_line
 
 __all__ = ["main", "build_parser"]
 
-DEFAULT_SSP = "build/ssp/IwmEv.ssp"
 PROG = "iwm-cosim"
 
 
@@ -60,9 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "ssp",
             nargs="?",
-            default=DEFAULT_SSP,
+            default=None,
             metavar="SSP",
-            help=f"SSP archive, folder or .ssd (default {DEFAULT_SSP})",
+            help="SSP archive, folder or .ssd (default: $IWM_COSIM_SSP, else build/ssp/IwmEv.ssp in "
+            "the working folder, else the one built in the project folder)",
         )
 
     def sim_args(p):
@@ -273,7 +273,7 @@ class _Progress:
             self.bar.close()
 
 
-def _run_one(args, *, variant, emc, label):
+def _run_one(args, *, variant, emc, label, overrides=None):
     from .scenarios import run
 
     record = getattr(args, "record", None)
@@ -287,7 +287,7 @@ def _run_one(args, *, variant, emc, label):
                 args.ssp,
                 variant=variant,
                 scenario=args.scenario,
-                overrides=args.set,
+                overrides=args.set if overrides is None else overrides,
                 stop_time=args.stop_time,
                 step_size=args.step,
                 algorithm=args.algorithm,
@@ -301,14 +301,34 @@ def _run_one(args, *, variant, emc, label):
         progress.close()
 
 
+def _unit(key: str) -> str:
+    from .metrics import METRIC_UNITS
+
+    return METRIC_UNITS.get(key, "")
+
+
 def _format_metrics(metrics: dict) -> list[str]:
     lines = []
     for key, value in metrics.items():
         if key != "corners":
-            lines.append(f"  {key:14s} {value:.6g}")
+            lines.append(f"  {key:14s} {value:.6g} {_unit(key)}")
     for corner, values in metrics.get("corners", {}).items():
-        lines.append(f"  {corner}: " + "  ".join(f"{k} {v:.6g}" for k, v in values.items()))
+        lines.append(f"  {corner}: " + "  ".join(f"{k} {v:.6g} {_unit(k)}" for k, v in values.items()))
     return lines
+
+
+def _window_line(result) -> str:
+    if result.window is None:
+        return "  no metrics"
+    scen = result.scenario_window
+    of = f" (scenario's RMS window {scen[0]:g}-{scen[1]:g} s)" if scen else " (the whole recording)"
+    return f"  metrics over {result.window[0]:g}-{result.window[1]:g} s{of}"
+
+
+def _note_window(result, command: str, label: str = "") -> None:
+    """A metric window that is not the scenario's, said on stderr."""
+    if result.window_note:
+        print(f"{PROG} {command}: note: {label}{result.window_note}", file=sys.stderr)
 
 
 # -- commands ----------------------------------------------------------------------------------
@@ -338,7 +358,9 @@ def cmd_run(args) -> int:
             f"{result.variant} / {result.scenario or '(no scenario)'} / EMC {'on' if result.emc else 'off'}: "
             f"{result.status}, {result.steps} steps of {result.step_size:g} s in {result.wall_s:.2f} s"
         )
+        print(_window_line(result))
         print("\n".join(_format_metrics(result.metrics)))
+    _note_window(result, "run")
     if code == 130:
         t = getattr(result.exception, "time", None)
         at = f" at t={t:.6g} s" if t is not None else ""
@@ -380,10 +402,13 @@ def cmd_compare(args) -> int:
     if unknown:
         raise UserError(f"{args.ssp}: no variant(s) {unknown}; variants: {', '.join(available)}")
     emcs = {"both": (True, False), "on": (True,), "off": (False,)}[args.emc]
+    overrides = _overrides_per_variant(args.ssp, wanted, args.set)
     runs = []
     for v in wanted:
         for emc in emcs:
-            r = _run_one(args, variant=v, emc=emc, label=f"{v} EMC {'on' if emc else 'off'}")
+            label = f"{v} EMC {'on' if emc else 'off'}"
+            r = _run_one(args, variant=v, emc=emc, label=label, overrides=overrides[v])
+            _note_window(r, "compare", f"{label}: ")
             runs.append(r)
     base = next((r for r in runs if r.variant == "Passive" and r.emc and r.status == "ok"), None)
     base = base or next((r for r in runs if r.status == "ok"), None)
@@ -407,16 +432,18 @@ def cmd_compare(args) -> int:
         "scenario": args.scenario,
         "baseline": {"variant": base.variant, "emc": base.emc} if base else None,
         "runs": rows,
+        "units": {k: _unit(k) for k in _keys_of(runs)},
         "status": "ok" if not failed else "failed",
     }
     if args.json:
         _emit(_clean(report))
     else:
-        keys = [k for k in runs[0].metrics if k != "corners"] if runs and runs[0].metrics else []
+        keys = _keys_of(runs)
         ref = report["baseline"]
         where = f"{ref['variant']}, EMC {'on' if ref['emc'] else 'off'}" if ref else "nothing"
         print(f"scenario {args.scenario}; change against {where}")
         print(f"{'variant':16s} {'EMC':4s} " + " ".join(f"{k:>14s}" for k in keys))
+        print(f"{'':21s} " + " ".join(f"{'[' + _unit(k) + ']':>14s}" for k in keys))
         for row in rows:
             vals = " ".join(f"{row['metrics'].get(k, math.nan):14.6g}" for k in keys)
             print(f"{row['variant']:16s} {'on' if row['emc'] else 'off':4s} {vals}  {row['status']}")
@@ -433,6 +460,37 @@ def cmd_compare(args) -> int:
             f"{PROG} compare: {r.variant} EMC {'on' if r.emc else 'off'} failed: {r.error}", file=sys.stderr
         )
     return 1 if failed else 0
+
+
+def _keys_of(runs) -> list[str]:
+    """The metric keys of the first run that has metrics."""
+    for r in runs:
+        if r.metrics:
+            return [k for k in r.metrics if k != "corners"]
+    return []
+
+
+def _overrides_per_variant(ssp, variants: list[str], assignments: list[str]) -> dict[str, list[str]]:
+    """``--set`` for each variant: an assignment to a component a variant lacks (the controller of
+    ``Passive``) is left out of that variant's runs, and said so; one that names a component no
+    compared variant has is bad input."""
+    from .manipulator import parse_assignment
+    from .ssp import open_ssp, read_system
+
+    archive, _ = open_ssp(ssp)
+    with archive:
+        components = {v: {c.name for c in read_system(archive, v).components} for v in variants}
+    out = {v: [] for v in variants}
+    for text in assignments:
+        comp = parse_assignment(text)[0]
+        having = [v for v in variants if comp in components[v]]
+        if not having:
+            raise UserError(f"--set {text!r}: no compared variant has a component {comp!r}")
+        for v in having:
+            out[v].append(text)
+        for v in sorted(set(variants) - set(having)):
+            print(f"{PROG} compare: note: --set {text} not applied to {v} (no {comp!r})", file=sys.stderr)
+    return out
 
 
 def cmd_convergence(args) -> int:
@@ -574,7 +632,12 @@ def cmd_sweep(args) -> int:
             _emit({"spec": spec.path, "points": _clean(rows or []), "status": "interrupted"})
         return 130
     failed = [r for r in rows if r["status"] != "ok"]
-    report = {"spec": spec.path, "points": _clean(rows), "status": "ok" if not failed else "failed"}
+    report = {
+        "spec": spec.path,
+        "points": _clean(rows),
+        "units": {k: _unit(k) for k in rows[0] if _unit(k)} if rows else {},
+        "status": "ok" if not failed else "failed",
+    }
     if out:
         _write_json(out / "sweep.json", report)
     if args.json:
@@ -761,6 +824,10 @@ def main(argv: list[str] | None = None) -> int:
         logging.basicConfig(
             level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler], force=True
         )
+        if getattr(args, "ssp", "") is None:
+            from .scenarios import default_ssp
+
+            args.ssp = str(default_ssp())
         return args.func(args)
     except UserError as exc:
         message = one_line(exc) or type(exc).__name__

@@ -18,7 +18,7 @@ import pandas as pd
 
 from . import metrics as met
 from .errors import SimulationError, UserError
-from .scenarios import DEFAULT_SSP, prepared, run
+from .scenarios import default_ssp, prepared, run
 
 __all__ = ["REFERENCE_STEP", "reference_run", "convergence", "relative_errors", "controller_model"]
 
@@ -37,7 +37,7 @@ def controller_model(model_name: str, parameters: dict):
 
 
 def reference_run(
-    ssp: str | Path = DEFAULT_SSP,
+    ssp: str | Path | None = None,
     *,
     variant: str | None = None,
     scenario: str | None = None,
@@ -77,7 +77,9 @@ def reference_run(
             var = ex.fmus[comp].variables.get(name) if comp in ex.fmus else None
             units[col] = var.unit if var is not None and var.unit else ""
         df.attrs["units"] = units
-        window = met.clip_window(df, scen.analysis_window() if scen is not None else None)
+        window, note = met.analysis_window(df, scen.analysis_window() if scen is not None else None)
+        if window is None:
+            raise UserError(f"{prep.system.label}: monolithic reference: {note}")
         metrics = met.compute_metrics(df, window, fishhook=scen is not None and scen.kind == "fishhook")
         return {
             "recording": df,
@@ -103,7 +105,7 @@ def relative_errors(metrics: dict, reference: dict) -> dict:
 
 
 def convergence(
-    ssp: str | Path = DEFAULT_SSP,
+    ssp: str | Path | None = None,
     *,
     variant: str | None = None,
     scenario: str | None = None,
@@ -119,13 +121,15 @@ def convergence(
 ) -> dict:
     """The convergence study: co-simulation at ``steps`` (default H, H/2, H/4 with H the system's
     default macro step) for each coupling, and the monolithic reference. Returns the JSON of
-    DESIGN.md: ``{"default_step", "reference", "runs": [{"step", "coupling", "algorithm",
+    docs/design.md: ``{"default_step", "reference", "runs": [{"step", "coupling", "algorithm",
     "metrics", "rel_err"}]}`` plus wall times. The recording interval is the largest step, so
     every run's metrics use the same sample times. ``progress(label)``, if given, returns the
     progress callback ``(step, steps, t)`` of the run called ``label``."""
+    ssp = default_ssp() if ssp is None else ssp
     say = log or (lambda _msg: None)
     bar = progress or (lambda _label: None)
     with prepared(ssp, variant=variant, scenario=scenario, overrides=overrides, stop_time=stop_time) as prep:
+        prep.require_window("convergence")
         h_default = float(default_step if default_step is not None else prep.execution.step_size)
         stop = prep.stop_time
         label = prep.variant

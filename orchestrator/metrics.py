@@ -1,4 +1,4 @@
-"""The reported metrics (DESIGN.md's keys, SI units) from a recording, and per-cent changes.
+"""The reported metrics (docs/design.md's keys, SI units) from a recording, and per-cent changes.
 
 Definitions (``x`` over the analysis window ``[t0, t1]``, both ends included, the samples of
 the recording, i.e. one per recording interval; RMS = sqrt(mean(x²)), about zero, which is
@@ -14,8 +14,10 @@ static equilibrium for every vertical signal; nothing is detrended):
   ``|vehicle.rcf|`` (rollover critical factor) in the window.
 
 The window is the scenario's (:meth:`fmus.models.scenario.Scenario.analysis_window`) clipped to
-the recording; if that leaves less than an interval (a run that ends before the window starts,
-or at its start), the whole recording is used and the window reported says so.
+the recording (:func:`analysis_window`). A run shorter than the scenario gets the part of the
+window it covers, with a note saying so; a run that ends before the window opens gets no metrics
+(the start-up transient is never passed off as the scenario's RMS), with a note. A system without a
+scenario uses the whole recording.
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ __all__ = [
     "CORNERS",
     "METRIC_KEYS",
     "default_signals",
+    "METRIC_UNITS",
     "compute_metrics",
     "percent_change",
-    "clip_window",
+    "analysis_window",
 ]
 
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -40,6 +43,18 @@ _BODY = {"bva_rms": "az", "roll_rms": "roll", "pitch_rms": "pitch"}
 _CORNER = {"sd_rms": "susp_defl_{c}", "tdl_rms": "tire_load_{c}", "re_rms": "ecc_{c}"}
 _FISHHOOK = {"yaw_rate_rms": "yaw_rate", "sideslip_rms": "sideslip"}
 METRIC_KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
+# SI unit of every metric key, as the FMUs write units
+METRIC_UNITS = {
+    "bva_rms": "m/s2",
+    "sd_rms": "m",
+    "tdl_rms": "N",
+    "roll_rms": "rad",
+    "pitch_rms": "rad",
+    "re_rms": "m",
+    "yaw_rate_rms": "rad/s",
+    "sideslip_rms": "rad",
+    "rcf_max": "1",
+}
 
 
 def metric_signals() -> list[str]:
@@ -61,15 +76,33 @@ def default_signals(execution) -> list[str]:
     return out
 
 
-def clip_window(df: pd.DataFrame, window: tuple[float, float] | None) -> tuple[float, float]:
-    """``window`` clipped to the recording (the whole recording if they do not overlap)."""
+def analysis_window(
+    df: pd.DataFrame, scenario_window: tuple[float, float] | None
+) -> tuple[tuple[float, float] | None, str | None]:
+    """The window (s) the metrics of recording ``df`` use, and a note where it is not
+    ``scenario_window`` (the scenario's RMS window; ``None``: no scenario, the whole recording).
+
+    The window is ``None`` (no metrics) when nothing was recorded or when the recording ends
+    before the scenario's window opens."""
     if len(df.index) == 0:
-        return (math.nan, math.nan)
+        return None, "nothing was recorded: no metrics"
     lo, hi = float(df.index[0]), float(df.index[-1])
-    if window is None:
-        return (lo, hi)
-    t0, t1 = max(lo, window[0]), min(hi, window[1])
-    return (t0, t1) if t0 < t1 else (lo, hi)
+    if scenario_window is None:
+        return (lo, hi), None
+    a, b = float(scenario_window[0]), float(scenario_window[1])
+    t0, t1 = max(lo, a), min(hi, b)
+    if not t0 < t1:
+        return None, (
+            f"the run ({lo:g}-{hi:g} s) ends before the scenario's RMS window ({a:g}-{b:g} s) opens: "
+            "no metrics"
+        )
+    tol = 1e-9 * max(1.0, abs(b))
+    if t0 > a + tol or t1 < b - tol:
+        return (t0, t1), (
+            f"metrics over {t0:g}-{t1:g} s, the part of the scenario's RMS window ({a:g}-{b:g} s) "
+            "that the run covers"
+        )
+    return (t0, t1), None
 
 
 def _rms(x: np.ndarray) -> float:
@@ -79,10 +112,12 @@ def _rms(x: np.ndarray) -> float:
 def compute_metrics(
     df: pd.DataFrame, window: tuple[float, float] | None = None, *, fishhook: bool = False
 ) -> dict:
-    """The metrics of recording ``df`` over ``window`` (see the module docstring); keys whose
-    signals were not recorded are left out."""
-    t0, t1 = clip_window(df, window)
-    sel = df[(df.index >= t0) & (df.index <= t1)] if len(df.index) else df
+    """The metrics of recording ``df`` over ``window`` (s, both ends included; default the whole
+    recording; see the module docstring); keys whose signals were not recorded are left out."""
+    if window is not None and len(df.index):
+        sel = df[(df.index >= window[0]) & (df.index <= window[1])]
+    else:
+        sel = df
 
     def col(name: str) -> np.ndarray | None:
         key = f"{VEHICLE}.{name}"

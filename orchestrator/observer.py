@@ -133,7 +133,7 @@ def write_parquet(df: pd.DataFrame, path: str | Path) -> Path:
 def write_csv(df: pd.DataFrame, path: str | Path) -> Path:
     """Write ``df`` to CSV (full float precision) and its units to ``<path stem>.units.json``."""
     path = Path(path)
-    df.to_csv(path, float_format="%.17g")
+    df.to_csv(path)  # shortest repr that reads back to the same float
     path.with_suffix(".units.json").write_text(json.dumps(df.attrs.get(UNITS_KEY, {}), indent=1) + "\n")
     return path
 

@@ -13,6 +13,7 @@ the EMC switch, record, compute metrics. A failed simulation does not raise: the
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -31,6 +32,8 @@ from .ssp import SspArchive, open_ssp, read_parameter_set, read_system
 __all__ = [
     "SCENARIO_DIR",
     "DEFAULT_SSP",
+    "SSP_ENV",
+    "default_ssp",
     "RunResult",
     "list_scenarios",
     "scenario_binding",
@@ -42,7 +45,27 @@ __all__ = [
 ]
 
 SCENARIO_DIR = "resources/scenarios"
-DEFAULT_SSP = Path("build/ssp/IwmEv.ssp")
+DEFAULT_SSP = Path("build/ssp/IwmEv.ssp")  # where `make ssp` writes it, in the project folder
+SSP_ENV = "IWM_COSIM_SSP"
+PROJECT_SSP = Path(__file__).resolve().parents[1] / DEFAULT_SSP
+
+
+def default_ssp() -> Path:
+    """The SSP used when none is given: ``$IWM_COSIM_SSP`` if set, else ``build/ssp/IwmEv.ssp``
+    in the working folder, else the one ``make ssp`` built in this project's folder (found from
+    any working folder). Raises :class:`UserError` saying where it looked and how to point at one."""
+    env = os.environ.get(SSP_ENV)
+    if env:
+        return Path(env).absolute()
+    for path in (DEFAULT_SSP.absolute(), PROJECT_SSP):
+        if path.exists():
+            return path
+    raise UserError(
+        f"no SSP given, and none at {DEFAULT_SSP} here nor at {PROJECT_SSP} (run `make ssp` in the "
+        f"project folder): give the SSP as an argument or set {SSP_ENV}"
+    )
+
+
 SCENARIO_COMPONENT = "vehicle"
 
 
@@ -85,7 +108,11 @@ def vehicle_scenario(parameters: dict):
 class RunResult:
     """What :func:`run` returns. ``status`` is ``'ok'`` or ``'failed'`` (then ``error`` says why
     and ``recording`` holds what was recorded until the failure); ``'interrupted'`` comes with
-    :class:`~orchestrator.errors.RunInterrupted`, which carries the result."""
+    :class:`~orchestrator.errors.RunInterrupted`, which carries the result.
+
+    ``window`` (s) is what the metrics were computed over, ``scenario_window`` the scenario's RMS
+    window, and ``window_note`` says why the two differ (a run shorter than the scenario; no
+    metrics at all when it ends before the window opens), else ``None``."""
 
     status: str
     recording: pd.DataFrame
@@ -102,6 +129,8 @@ class RunResult:
     order: list[str]
     error: str | None = None
     exception: SimulationError | None = field(default=None, repr=False)
+    scenario_window: tuple[float, float] | None = None
+    window_note: str | None = None
 
     def summary(self) -> dict:
         """The JSON-ready summary (``run --json``)."""
@@ -117,6 +146,8 @@ class RunResult:
             "step_size": self.step_size,
             "stop_time": self.stop_time,
             "window": _jsonable(list(self.window)) if self.window else None,
+            "scenario_window": list(self.scenario_window) if self.scenario_window else None,
+            "window_note": self.window_note,
             "order": self.order,
         }
         if self.error:
@@ -150,13 +181,26 @@ class Prepared:
     scenario: object  # fmus.models.scenario.Scenario, or None for a system without one
     stop_time: float
 
+    def require_window(self, what: str) -> None:
+        """Refuse (a :class:`UserError` naming ``what``) a run that would end before the
+        scenario's RMS window opens: its metrics would not be the scenario's."""
+        if self.scenario is None:
+            return
+        a, b = self.scenario.analysis_window()
+        if self.stop_time <= a:
+            raise UserError(
+                f"{what}: stop time {self.stop_time:g} s ends before the scenario's RMS window "
+                f"({a:g}-{b:g} s) opens, so no metric would be the scenario's; give a stop time "
+                f"after {a:g} s"
+            )
+
 
 COUPLINGS = ("jacobian", "zoh")
 
 
 @contextmanager
 def prepared(
-    ssp: str | Path = DEFAULT_SSP,
+    ssp: str | Path | None = None,
     *,
     variant: str | None = None,
     scenario: str | None = None,
@@ -172,6 +216,7 @@ def prepared(
     """Read the SSP and set up an :class:`Execution` for one scenario (arguments as in
     :func:`run`): bindings, scenario, ``--set`` overrides, the EMC switch and the coupling applied,
     the stop time resolved. Yields a :class:`Prepared`; everything is closed on exit."""
+    ssp = default_ssp() if ssp is None else ssp
     if coupling not in COUPLINGS:
         raise UserError(f"unknown coupling {coupling!r}; choose one of {', '.join(COUPLINGS)}")
     archive, variant = open_ssp(ssp, variant)
@@ -222,7 +267,7 @@ def _check_road(ex: Execution, scen, stop_time: float) -> None:
 
 
 def run(
-    ssp: str | Path = DEFAULT_SSP,
+    ssp: str | Path | None = None,
     *,
     variant: str | None = None,
     scenario: str | None = None,
@@ -242,7 +287,7 @@ def run(
     """Run one scenario of one SSP variant.
 
     Args:
-        ssp: ``.ssp`` archive, folder or ``.ssd`` file.
+        ssp: ``.ssp`` archive, folder or ``.ssd`` file (default :func:`default_ssp`).
         variant: SSD variant name (default ``SystemStructure``).
         scenario: scenario name (``resources/scenarios/<name>.ssv``), applied to ``vehicle``.
         overrides: ``comp.param=value`` strings (``--set``), applied last.
@@ -266,6 +311,7 @@ def run(
         RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
             was recorded.
     """
+    ssp = default_ssp() if ssp is None else ssp
     if isolated:
         from .isolation import run_isolated
 
@@ -314,9 +360,11 @@ def run(
             exc = SimulationError(error, time=t)
         wall = time.perf_counter() - start
         df = observer.to_dataframe()
-        window = met.clip_window(df, scen.analysis_window() if scen is not None else None)
+        scen_window = tuple(scen.analysis_window()) if scen is not None else None
+        window, note = met.analysis_window(df, scen_window)
         fishhook = scen is not None and scen.kind == "fishhook"
-        metrics = met.compute_metrics(df, window, fishhook=fishhook) if status == "ok" else {}
+        ok = status == "ok" and window is not None
+        metrics = met.compute_metrics(df, window, fishhook=fishhook) if ok else {}
         result = RunResult(
             status=status,
             recording=df,
@@ -333,6 +381,8 @@ def run(
             order=list(ex.order),
             error=error,
             exception=exc,
+            scenario_window=scen_window,
+            window_note=note,
         )
         if status == "interrupted":
             raise RunInterrupted(result)

@@ -2,7 +2,7 @@
 
 A SPEC is a TOML or JSON file::
 
-    ssp = "build/ssp/IwmEv.ssp"        # optional (default build/ssp/IwmEv.ssp)
+    ssp = "build/ssp/IwmEv.ssp"        # optional (default: orchestrator.scenarios.default_ssp())
     variant = "SystemStructure"        # optional
     scenario = "const_20"              # optional
     stop_time = 3.0                    # optional, s
@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import UserError, one_line
-from .scenarios import DEFAULT_SSP
 
 __all__ = ["SweepSpec", "read_spec", "points", "run_point", "check_spec", "row", "write_csv", "sweep"]
 
@@ -47,7 +46,7 @@ class SweepSpec:
 
     path: str
     grid: dict[str, list]
-    ssp: str = str(DEFAULT_SSP)
+    ssp: str | None = None  # None: orchestrator.scenarios.default_ssp()
     variant: str | None = None
     scenario: str | None = None
     stop_time: float | None = None
@@ -100,7 +99,11 @@ def read_spec(path: str | Path) -> SweepSpec:
     for key in ("ssp", "variant", "scenario"):
         if key in data and not isinstance(data[key], str):
             raise UserError(f"sweep spec {p}: {key} must be a string")
-    ssp = data.get("ssp", str(DEFAULT_SSP))
+    ssp = data.get("ssp")
+    if ssp is None:
+        from .scenarios import default_ssp
+
+        ssp = str(default_ssp())
     if not Path(ssp).is_absolute() and not Path(ssp).exists() and (p.parent / ssp).exists():
         ssp = str(p.parent / ssp)  # relative to the spec when it is not relative to the cwd
     return SweepSpec(
@@ -146,7 +149,14 @@ def run_point(spec: SweepSpec, point: dict) -> dict:
         return {"status": "error", "error": one_line(exc), "metrics": {}}
     except Exception as exc:  # noqa: BLE001 - one point's failure must not end the sweep
         return {"status": "failed", "error": one_line(f"{type(exc).__name__}: {exc}"), "metrics": {}}
-    return {"status": r.status, "error": r.error, "metrics": r.metrics, "wall_s": r.wall_s}
+    return {
+        "status": r.status,
+        "error": r.error,
+        "metrics": r.metrics,
+        "wall_s": r.wall_s,
+        "window": r.window,
+        "window_note": r.window_note,
+    }
 
 
 def _overrides(point: dict) -> list[str]:
@@ -168,6 +178,7 @@ def check_spec(spec: SweepSpec) -> None:
         stop_time=spec.stop_time,
         step_size=spec.step,
     ) as prep:
+        prep.require_window(f"sweep spec {spec.path}")
         for name, values in spec.grid.items():
             SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
 
@@ -178,6 +189,10 @@ def row(point: dict, result: dict | None) -> dict:
     res = result or {"status": "pending", "metrics": {}}
     out = {**point["values"], "emc": point["emc"], "status": res["status"]}
     out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})
+    if res.get("window"):
+        out["window_start"], out["window_end"] = (float(t) for t in res["window"])
+    if res.get("window_note"):
+        out["window_note"] = res["window_note"]
     if res.get("error"):
         out["error"] = res["error"]
     return out

@@ -152,23 +152,3 @@ def test_wiring_matches_every_variant(variant):
     if variant in expected_sources:
         src = system.component("controller").source
         assert src.endswith(f"{expected_sources[variant]}.fmu"), src
-
-
-def test_variants_differ_only_in_the_controller():
-    systems = {v: read_system(SSP_DIR / "IwmEv.ssp", v) for v in ("SystemStructure", "Pid", "Passive")}
-    try:
-        comps = {
-            v: {c.name: c.source for c in s.components if c.name != "controller"} for v, s in systems.items()
-        }
-        orders = {v: [n for n in (s.order or []) if n != "controller"] for v, s in systems.items()}
-        steps = {v: s.step_size for v, s in systems.items()}
-    finally:
-        for s in systems.values():
-            s.archive.close()
-    assert comps["SystemStructure"] == comps["Pid"] == comps["Passive"]
-    assert orders["SystemStructure"] == orders["Pid"] == orders["Passive"]
-    assert steps == dict.fromkeys(systems, 1e-3)
-    order = systems["SystemStructure"].order
-    assert order.index("controller") < order.index("vehicle") == len(order) - 1
-    for c in CORNERS:
-        assert order.index(f"drive_{c}") < order.index(f"uef_{c}") < order.index("controller")

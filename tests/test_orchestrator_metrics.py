@@ -8,7 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator.metrics import clip_window, compute_metrics, percent_change
+from orchestrator.metrics import METRIC_KEYS, METRIC_UNITS, analysis_window, compute_metrics, percent_change
+from orchestrator.observer import read_recording, write_csv
 
 T = np.round(np.arange(0, 2.0 + 1e-9, 1e-3), 12)
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -55,12 +56,35 @@ def test_fishhook_metrics():
     assert list(m)[:6] == ["bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms"]
 
 
-def test_window_clipping():
-    df = _recording()
-    assert clip_window(df, (0.5, 10.0)) == (0.5, 2.0)
-    assert clip_window(df, (2.0, 10.0)) == (0.0, 2.0)  # one point of overlap: whole recording
-    assert clip_window(df, (5.0, 10.0)) == (0.0, 2.0)
-    assert clip_window(df, None) == (0.0, 2.0)
+def test_the_window_used_is_the_scenarios_or_said_otherwise():
+    df = _recording()  # 0-2 s
+    assert analysis_window(df, (0.5, 1.5)) == ((0.5, 1.5), None)  # the scenario's: no note
+    assert analysis_window(df, None) == ((0.0, 2.0), None)  # no scenario: the whole recording
+    window, note = analysis_window(df, (0.5, 10.0))  # a run shorter than the scenario
+    assert window == (0.5, 2.0) and "0.5-2 s" in note and "0.5-10 s" in note
+    for late in ((2.0, 10.0), (5.0, 10.0)):  # ends when (or before) the window opens: no metrics
+        window, note = analysis_window(df, late)
+        assert window is None and "no metrics" in note and f"{late[0]:g}-{late[1]:g} s" in note
+    assert analysis_window(df.iloc[:0], (1.0, 2.0)) == (None, "nothing was recorded: no metrics")
+
+
+def test_every_metric_has_a_unit():
+    assert set(METRIC_KEYS) | {"yaw_rate_rms", "sideslip_rms", "rcf_max"} == set(METRIC_UNITS)
+    assert METRIC_UNITS["bva_rms"] == "m/s2" and METRIC_UNITS["re_rms"] == "m"
+
+
+def test_csv_recordings_use_the_shortest_exact_numbers(tmp_path):
+    t = np.round(np.arange(0, 0.01, 1e-3), 12)
+    df = pd.DataFrame(
+        {"vehicle.az": 2e-4 * np.ones_like(t), "x": 1.0 / 3.0 + t}, index=pd.Index(t, name="time")
+    )
+    df.attrs["units"] = {"time": "s", "vehicle.az": "m/s2", "x": ""}
+    write_csv(df, tmp_path / "r.csv")
+    text = (tmp_path / "r.csv").read_text()
+    assert ",0.0002," in text and "0.00020000000000000001" not in text
+    back = read_recording(tmp_path / "r.csv")
+    assert np.array_equal(back.to_numpy(), df.to_numpy()) and np.array_equal(back.index, df.index)
+    assert back.attrs["units"] == df.attrs["units"]
 
 
 def test_percent_change_against_a_baseline():
