@@ -139,6 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
         "resolved against its FMUs) and FMUs.",
     )
     p.add_argument("paths", nargs="+", metavar="SSP_OR_FMU")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="treat warnings (fmpy findings the orchestrator runs with, e.g. a stock pythonfmu FMU's "
+        "missing InitialUnknowns) as errors",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_validate)
 
@@ -675,72 +681,24 @@ def _write_json(path: Path, obj: dict) -> None:
 
 
 def cmd_validate(args) -> int:
-    results = []
-    for path in args.paths:
-        entry = {"path": path, "ok": True, "errors": [], "checked": []}
-        try:
-            if str(path).lower().endswith(".fmu"):
-                entry["checked"] = [path]
-                entry["errors"] = _validate_fmu(path)
-            else:
-                entry["checked"], entry["variants"] = _validate_ssp(path)
-        except UserError as exc:
-            entry["errors"] = [str(exc)]
-        entry["ok"] = not entry["errors"]
-        results.append(entry)
-    bad = [r for r in results if not r["ok"]]
+    from .validate import validate
+
+    reports = [validate(path, strict=args.strict) for path in args.paths]
+    bad = [r for r in reports if not r.ok]
     if args.json:
-        _emit({"results": results, "status": "ok" if not bad else "invalid"})
+        _emit({"results": [r.to_json() for r in reports], "status": "ok" if not bad else "invalid"})
     else:
-        for r in results:
-            if r["ok"]:
-                extra = f"; variants: {', '.join(r['variants'])}" if r.get("variants") else ""
-                print(f"ok: {r['path']} ({len(r['checked'])} file(s) valid{extra})")
-    for r in bad:
-        for e in r["errors"]:
+        for r in reports:
+            if r.ok:
+                extra = f"; variants: {', '.join(r.variants)}" if r.variants else ""
+                warned = f"; {len(r.warnings)} warning(s)" if r.warnings else ""
+                print(f"ok: {r.path} ({len(r.checked)} file(s) valid{extra}{warned})")
+    for r in reports:
+        for w in r.warnings:
+            print(f"{PROG} validate: warning: {w}", file=sys.stderr)
+        for e in r.errors:
             print(f"{PROG} validate: {e}", file=sys.stderr)
     return 2 if bad else 0
-
-
-def _validate_fmu(path: str) -> list[str]:
-    from fmpy.validation import validate_fmu
-
-    from .slave import FmuFile
-
-    if not Path(path).is_file():
-        return [f"{path}: no such FMU"]
-    f = FmuFile(path)  # member checks (every member read), DOCTYPE refusal, extraction
-    try:
-        problems = validate_fmu(str(f.unzipdir))  # the checked copy, not the archive again
-    finally:
-        f.close()
-    return [f"{path}: {one_line(p).replace(str(f.unzipdir), path)}" for p in problems]
-
-
-def _validate_ssp(path: str) -> tuple[list[str], list[str]]:
-    from .execution import Execution
-    from .scenarios import SCENARIO_COMPONENT, list_scenarios, scenario_binding, vehicle_scenario
-    from .ssp import open_ssp, read_system, validate_ssp, variants
-
-    checked = validate_ssp(path)
-    archive, _ = open_ssp(path)
-    scenarios_checked = False
-    with archive:
-        names = variants(archive)
-        for v in names:
-            with Execution(read_system(archive, v)) as ex:  # FMUs, connectors, connections, loops
-                if scenarios_checked or SCENARIO_COMPONENT not in ex.fmus:
-                    continue
-                # every scenario set against the vehicle FMU: names, types, values, meaning
-                for name in list_scenarios(archive):
-                    binding = scenario_binding(archive, name)
-                    ex.add_parameters(binding, SCENARIO_COMPONENT)
-                    try:
-                        vehicle_scenario(ex.parameter_values(SCENARIO_COMPONENT))
-                    except UserError as exc:
-                        raise UserError(f"{binding.origin}: {exc}") from None
-                scenarios_checked = True
-    return checked, names
 
 
 def cmd_scenarios(args) -> int:

@@ -56,3 +56,14 @@ def test_a_sweep_that_ends_before_the_window_is_refused_up_front(capsys, tmp_pat
     code, _, err = _cli(capsys, "sweep", spec)
     assert code == 2
     assert "stop time 0.5 s ends before the scenario's RMS window (1-10 s) opens" in err
+
+
+def test_the_project_ssp_and_its_fmus_validate_strictly(capsys):
+    code, out, err = _cli(capsys, "validate", "--strict", SSP, "--json")
+    assert code == 0, err
+    (result,) = json.loads(out)["results"]
+    assert result["ok"] and not result["warnings"] and not result["errors"]
+    fmus = [c for c in result["checked"] if c.endswith(".fmu")]
+    assert {f.rsplit("/", 1)[-1] for f in fmus} == {
+        "VehicleRoad.fmu", "PmsmUef.fmu", "DpccDrive.fmu", "DmpcController.fmu", "PidController.fmu"
+    }  # fmt: skip

@@ -43,6 +43,10 @@ def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ok: ." in proc.stdout and "Skyhook" in proc.stdout  # validate listed the new variant
+    assert "ok: resources/SkyhookController.fmu (1 file(s) valid; 1 warning(s))" in proc.stdout
+    # the FMU alone and inside the SSP: the same finding, a warning both times
+    warnings = [ln for ln in proc.stderr.splitlines() if "warning:" in ln and "InitialUnknowns" in ln]
+    assert len(warnings) == 2 and "resources/SkyhookController.fmu" in warnings[1], proc.stderr
     fmu = tmp_path / "mine" / "resources" / "SkyhookController.fmu"
     assert fmu.is_file()
     report = json.loads((tmp_path / "mine" / "compare.json").read_text())
@@ -54,3 +58,7 @@ def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
     # acted (a controller whose forces never reached the vehicle would match passive exactly)
     assert sky["bva_rms"] < 0.95 * passive["bva_rms"]
     assert sky["pitch_rms"] < 0.95 * passive["pitch_rms"]
+    strict = subprocess.run(
+        ["iwm-cosim", "validate", "--strict", str(fmu)], env=env, capture_output=True, text=True
+    )
+    assert strict.returncode == 2 and "InitialUnknowns" in strict.stderr
