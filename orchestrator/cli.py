@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import faulthandler
-import json
 import logging
 import math
 import os
@@ -223,24 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- helpers -----------------------------------------------------------------------------------
 def _emit(obj: dict) -> None:
-    sys.stdout.write(json.dumps(obj, allow_nan=False, default=_default) + "\n")
+    from .jsonio import dumps
+
+    sys.stdout.write(dumps(obj) + "\n")
     sys.stdout.flush()
-
-
-def _default(x):
-    if hasattr(x, "item"):
-        return x.item()
-    return str(x)
-
-
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 class _Progress:
@@ -346,7 +331,7 @@ def cmd_run(args) -> int:
         result = _run_one(args, variant=args.variant, emc=not args.no_emc, label="run")
     except RunInterrupted as exc:
         result = exc.result
-    summary = _clean(result.summary())
+    summary = result.summary()
     code = {"ok": 0, "interrupted": 130}.get(result.status, 1)
     if out:
         try:
@@ -442,7 +427,7 @@ def cmd_compare(args) -> int:
         "status": "ok" if not failed else "failed",
     }
     if args.json:
-        _emit(_clean(report))
+        _emit(report)
     else:
         keys = _keys_of(runs)
         ref = report["baseline"]
@@ -534,7 +519,7 @@ def cmd_convergence(args) -> int:
         )
     for done in bars:
         done.close()
-    report = _clean(study) | {"status": "ok"}
+    report = study | {"status": "ok"}
     if args.out:
         _write_convergence(Path(args.out), report)
     if args.json:
@@ -566,7 +551,7 @@ def _write_convergence(out: Path, study: dict) -> None:
 
     try:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "convergence.json").write_text(json.dumps(study, indent=1, allow_nan=False) + "\n")
+        _write_json(out / "convergence.json", study)
         keys = [k for k in study["reference"] if k != "corners"]
         rows = ["coupling,step_s," + ",".join(f"{k},{k}_rel_err" for k in keys)]
         rows.append("reference,," + ",".join(f"{study['reference'][k]!r}," for k in keys))
@@ -580,7 +565,6 @@ def _write_convergence(out: Path, study: dict) -> None:
 
 
 def cmd_paper(args) -> int:
-    from .study import _clean as clean
     from .study import paper_study
 
     if args.workers < 1:
@@ -591,7 +575,7 @@ def cmd_paper(args) -> int:
         report = paper_study(args.ssp, args.out, quick=args.quick, workers=args.workers, log=log)
     markdown = report.pop("markdown")
     if args.json:
-        _emit(clean(report))
+        _emit(report)
     else:
         print(markdown)
         print()
@@ -630,17 +614,15 @@ def cmd_sweep(args) -> int:
         where = f"; the finished points are in {out / 'sweep.csv'}" if out else ""
         if out:
             rows = pd.read_csv(out / "sweep.csv").to_dict("records")
-            _write_json(
-                out / "sweep.json", {"spec": spec.path, "points": _clean(rows), "status": "interrupted"}
-            )
+            _write_json(out / "sweep.json", {"spec": spec.path, "points": rows, "status": "interrupted"})
         print(f"{PROG} sweep: interrupted{where}", file=sys.stderr)
         if args.json:
-            _emit({"spec": spec.path, "points": _clean(rows or []), "status": "interrupted"})
+            _emit({"spec": spec.path, "points": rows or [], "status": "interrupted"})
         return 130
     failed = [r for r in rows if r["status"] != "ok"]
     report = {
         "spec": spec.path,
-        "points": _clean(rows),
+        "points": rows,
         "units": {k: _unit(k) for k in rows[0] if _unit(k)} if rows else {},
         "status": "ok" if not failed else "failed",
     }
@@ -669,15 +651,13 @@ def _out_dir(text: str | Path) -> Path:
 
 
 def _write_json(path: Path, obj: dict) -> None:
-    """Write ``obj`` as JSON to ``path`` atomically (temporary file, then rename)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    """Write ``obj`` as JSON to ``path`` atomically; an error is bad input naming the folder."""
+    from .jsonio import write_json
+
     try:
-        tmp.write_text(json.dumps(obj, indent=1, allow_nan=False, default=_default) + "\n")
-        os.replace(tmp, path)
+        write_json(path, obj)
     except OSError as exc:
         raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def cmd_validate(args) -> int:
@@ -749,9 +729,7 @@ def cmd_uef(args) -> int:
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write results: {exc}") from None
     if args.json:
-        _emit(
-            {"status": "ok", "units": table.attrs.get("units", {}), "rows": _clean(table.to_dict("records"))}
-        )
+        _emit({"status": "ok", "units": table.attrs.get("units", {}), "rows": table.to_dict("records")})
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

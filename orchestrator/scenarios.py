@@ -25,6 +25,7 @@ import pandas as pd
 from . import metrics as met
 from .errors import RunInterrupted, SimulationError, UserError
 from .execution import Execution
+from .jsonio import jsonable
 from .manipulator import NoEmc, SetValues, ZohCoupling
 from .observer import Observer
 from .ssp import SspArchive, open_ssp, read_parameter_set, read_system
@@ -133,9 +134,9 @@ class RunResult:
     window_note: str | None = None
 
     def summary(self) -> dict:
-        """The JSON-ready summary (``run --json``)."""
+        """The JSON-ready summary (``run --json``): standard JSON types only."""
         out = {
-            "metrics": _jsonable(self.metrics),
+            "metrics": self.metrics,
             "status": self.status,
             "wall_s": round(self.wall_s, 6),
             "steps": self.steps,
@@ -145,29 +146,19 @@ class RunResult:
             "algorithm": self.algorithm,
             "step_size": self.step_size,
             "stop_time": self.stop_time,
-            "window": _jsonable(list(self.window)) if self.window else None,
-            "scenario_window": list(self.scenario_window) if self.scenario_window else None,
+            "window": self.window,
+            "scenario_window": self.scenario_window,
             "window_note": self.window_note,
             "order": self.order,
         }
         if self.error:
             out["error"] = self.error
-        return out
+        return jsonable(out)
 
     def raise_for_status(self) -> RunResult:
         if self.exception is not None:
             raise self.exception
         return self
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float) and x != x:
-        return None
-    return x
 
 
 @dataclass

@@ -13,7 +13,6 @@ worker loads its own FMUs), so the results do not depend on the number of worker
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Callable
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .jsonio import write_json
 from .metrics import METRIC_KEYS, percent_change
 from .observer import write_csv, write_parquet
 
@@ -373,21 +373,6 @@ def paper_study(
         "figures": [str(p) for p in figures if p is not None],
         "wall_s": time.perf_counter() - start,
     }
-    (out / "tables.json").write_text(
-        json.dumps(_clean(report), indent=1, default=str, allow_nan=False) + "\n"
-    )
+    write_json(out / "tables.json", report)
     report["markdown"] = "\n".join(md)
     return report
-
-
-def _clean(x):
-    """JSON-ready: non-finite floats to None, numpy scalars to Python, tuples to lists."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if hasattr(x, "item") and not isinstance(x, str):
-        x = x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x

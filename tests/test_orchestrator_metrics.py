@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -91,3 +92,14 @@ def test_percent_change_against_a_baseline():
     base = {"bva_rms": 2.0, "re_rms": 0.0, "corners": {"fl": {"sd_rms": 4.0}}}
     m = {"bva_rms": 1.5, "re_rms": 1.0, "corners": {"fl": {"sd_rms": 5.0}}, "extra": 1.0}
     assert percent_change(m, base) == {"bva_rms": -25.0, "re_rms": None, "corners": {"fl": {"sd_rms": 25.0}}}
+
+
+def test_json_out_is_standard_json_whatever_the_numbers():
+    import json
+
+    from orchestrator.jsonio import dumps
+
+    obj = {"a": math.inf, "b": (np.float64(-math.inf), np.nan), 3: np.array([1.5, 2.0]), "p": Path("x/y")}
+    text = dumps(obj)
+    assert "Infinity" not in text and "NaN" not in text
+    assert json.loads(text) == {"a": None, "b": [None, None], "3": [1.5, 2.0], "p": "x/y"}
