@@ -1,4 +1,4 @@
-"""Shared test fixtures: paths of the built FMUs, and a small in-process FMU runner."""
+"""Shared test fixtures: paths of the built FMUs, and a test's handle on one FMU instance."""
 
 from __future__ import annotations
 
@@ -19,72 +19,56 @@ def built_fmu(name: str) -> Path:
     return path
 
 
+_FMU_FILES: dict = {}  # (FMU path, extraction folder) -> orchestrator.slave.FmuFile, shared
+
+
 class FmuRunner:
-    """One instance of an FMU, loaded with fmpy in this process (tests only)."""
+    """One instance of an FMU in this process: the orchestrator's own :class:`~orchestrator.slave.Slave`
+    with a test's shorthand (keyword parameters, names instead of value references).
+
+    Instances given the same ``unzipdir`` share one extraction; ``fmu`` is fmpy's ``FMU2Slave``
+    for raw FMI calls."""
 
     def __init__(self, path: Path, instance_name: str = "inst", unzipdir: Path | None = None):
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
+        from orchestrator.slave import FmuFile, Slave
 
-        self.md = read_model_description(str(path))
-        self.unzipdir = unzipdir or extract(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.var = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(
-            guid=self.md.guid,
-            unzipDirectory=str(self.unzipdir),
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=instance_name,
-        )
-        # as the orchestrator instantiates (fmpy's percent-encoded URI crashes pythonfmu's binary
-        # for a temporary folder with URI-special characters in its path)
-        from ctypes import byref
-
-        from fmpy.fmi2 import defaultCallbacks, fmi2CoSimulation, fmi2False, fmi2True
-
-        from orchestrator.slave import resource_location
-
-        self.fmu.callbacks = defaultCallbacks
-        location = resource_location(self.unzipdir, pythonfmu=True).encode()
-        name, guid = instance_name.encode(), self.md.guid.encode()
-        self.fmu.component = self.fmu.fmi2Instantiate(
-            name, fmi2CoSimulation, guid, location, byref(defaultCallbacks), fmi2False, fmi2True
-        )
-        assert self.fmu.component, f"fmi2Instantiate of {path} returned NULL"
+        key = (str(path), str(unzipdir))
+        if unzipdir is None or key not in _FMU_FILES:
+            _FMU_FILES[key] = FmuFile(path, tmpdir=unzipdir)
+        self.file = _FMU_FILES[key]
+        self.md = self.file.md
+        self.var = self.file.variables
+        self.vr = {name: v.valueReference for name, v in self.var.items()}
+        self.slave = Slave(instance_name, self.file)
+        self.slave.instantiate()
+        self.fmu = self.slave.fmu
         self.time = 0.0
 
     def init(self, start_time: float = 0.0, **params):
-        self.fmu.setupExperiment(startTime=start_time)
-        self.fmu.enterInitializationMode()
+        self.slave.setup(start_time)
         self.set(**params)
-        self.fmu.exitInitializationMode()
+        self.slave.exit_initialization(start_time)
         self.time = start_time
         return self
 
     def set(self, **values):
-        by_type: dict[str, dict] = {}
-        for name, value in values.items():
-            by_type.setdefault(self.var[name].type, {})[self.vr[name]] = value
-        if "Real" in by_type:
-            self.fmu.setReal(list(by_type["Real"]), [float(v) for v in by_type["Real"].values()])
-        if "Integer" in by_type:
-            self.fmu.setInteger(list(by_type["Integer"]), [int(v) for v in by_type["Integer"].values()])
-        if "Boolean" in by_type:
-            self.fmu.setBoolean(list(by_type["Boolean"]), [bool(v) for v in by_type["Boolean"].values()])
+        self.slave.set_values(list(values.items()), self.time)
 
     def get(self, *names):
-        values = self.fmu.getReal([self.vr[n] for n in names])
+        values = self.slave.get_values(list(names))
         return values[0] if len(names) == 1 else values
 
     def step(self, h: float):
-        self.fmu.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        """``fmi2DoStep``; a status worse than warning raises SimulationError naming it."""
+        self.slave.do_step(self.time, h)
         self.time += h
 
     def free(self):
-        try:
-            self.fmu.terminate()
-        finally:
-            self.fmu.freeInstance()
+        self.slave.free()
+
+    def log(self) -> str:
+        """What the FMU logged, one ``[STATUS] message`` line each."""
+        return "\n".join(f"[{status.upper()}] {text}" for status, _, text in self.slave.messages)
 
 
 # A process that ran pythonfmu 0.7.0 FMUs can abort in pythonfmu's own exit-time destructor (a use

@@ -79,31 +79,31 @@ def test_two_instances_are_independent_and_repeat_instantiation_works(toy_fmu, t
         FmuRunner(toy_fmu, f"i{i}", unzipdir).init().free()
 
 
-def test_refused_input_names_the_variable_and_fails_the_step(toy_fmu, capsys):
-    from fmpy.fmi1 import FMICallException
+def test_refused_input_names_the_variable_and_fails_the_step(toy_fmu):
+    from orchestrator.errors import SimulationError
 
     run = FmuRunner(toy_fmu, "nan").init()
     try:
         run.set(u=math.nan)  # refused and logged; pythonfmu cannot return an error status here
         assert math.isnan(run.get("y"))
-        with pytest.raises(FMICallException, match="discard"):
+        with pytest.raises(SimulationError, match="discard"):
             run.step(1e-3)
     finally:
         run.free()
-    out = capsys.readouterr().out
+    out = run.log()
     assert "[ERROR] nan (ToyGain): input 'u' set to nan, not a finite number" in out
 
 
-def test_invalid_parameter_fails_the_first_step(toy_fmu, capsys):
-    from fmpy.fmi1 import FMICallException
+def test_invalid_parameter_fails_the_first_step(toy_fmu):
+    from orchestrator.errors import SimulationError
 
     run = FmuRunner(toy_fmu, "neg").init(tau=-1.0)
     try:
-        with pytest.raises(FMICallException, match="discard"):
+        with pytest.raises(SimulationError, match="discard"):
             run.step(1e-3)
     finally:
         run.free()
-    assert "invalid parameters: ValueError: tau must be positive, got -1.0" in capsys.readouterr().out
+    assert "invalid parameters: ValueError: tau must be positive, got -1.0" in run.log()
 
 
 def test_every_project_fmu_is_registered():

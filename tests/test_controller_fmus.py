@@ -45,15 +45,7 @@ def trajectory() -> list[dict[str, float]]:
 
 
 def init(run: FmuRunner, reals=None, integers=None) -> FmuRunner:
-    fmu = run.fmu
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    if reals:
-        run.set(**reals)
-    if integers:
-        fmu.setInteger([run.vr[k] for k in integers], [int(v) for v in integers.values()])
-    fmu.exitInitializationMode()
-    return run
+    return run.init(**(reals or {}), **(integers or {}))
 
 
 def drive(run: FmuRunner, inputs: list[dict[str, float]]) -> np.ndarray:

@@ -121,11 +121,10 @@ def test_fmu_equals_the_model_object_and_instances_are_independent(fmu, unzipdir
 def test_initial_outputs_follow_the_parameters(fmu, unzipdir):
     run = FmuRunner(fmu, "init", unzipdir)
     try:
-        run.fmu.setupExperiment(startTime=0.0)
-        run.fmu.enterInitializationMode()
+        run.slave.setup(0.0)
         run.set(start_steady=False, torque_init=40.0, theta_e0=1.0)
         assert run.get("torque") == pytest.approx(40.0)  # provisional, already in init mode
-        run.fmu.exitInitializationMode()
+        run.slave.exit_initialization(0.0)
         torque, i_q, theta = run.get("torque", "i_q", "theta_e")
         assert torque == pytest.approx(40.0)
         assert i_q == pytest.approx(40.0 / DriveParams().kt)
@@ -134,13 +133,13 @@ def test_initial_outputs_follow_the_parameters(fmu, unzipdir):
         run.free()
 
 
-def test_invalid_parameter_is_reported_and_discards_the_step(fmu, unzipdir, capsys):
-    from fmpy.fmi1 import FMICallException
+def test_invalid_parameter_is_reported_and_discards_the_step(fmu, unzipdir):
+    from orchestrator.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(v_dc=-1.0)
     try:
-        with pytest.raises(FMICallException, match="discard"):
+        with pytest.raises(SimulationError, match="discard"):
             run.step(H)
     finally:
         run.free()
-    assert "invalid parameters: ValueError: v_dc must be positive" in capsys.readouterr().out
+    assert "invalid parameters: ValueError: v_dc must be positive" in run.log()

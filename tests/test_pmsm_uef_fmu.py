@@ -122,11 +122,7 @@ def test_repeated_instantiation(fmu, unzipdir):
 def test_integer_parameters_and_numerical_settings_apply(fmu, unzipdir):
     run = FmuRunner(fmu, "coarse", unzipdir)
     try:
-        run.fmu.setupExperiment(startTime=0.0)
-        run.fmu.enterInitializationMode()
-        run.fmu.setInteger([run.vr["n_harmonics"], run.vr["n_angle"]], [4, 51 * 20])
-        run.fmu.setInteger([run.vr["turns_per_coil"]], [4])
-        run.fmu.exitInitializationMode()
+        run.init(n_harmonics=4, n_angle=51 * 20, turns_per_coil=4)
         run.set(**POINT)
         geometry = MotorGeometry(turns_per_coil=4)
         expected = UefModel(geometry, n_harmonics=4, n_angle=51 * 20).evaluate(*POINT.values())
@@ -143,15 +139,15 @@ def test_integer_parameters_and_numerical_settings_apply(fmu, unzipdir):
         ({"remanence": -1.0}, "remanence"),
     ],
 )
-def test_invalid_parameters_fail_with_a_clear_error(fmu, unzipdir, capsys, params, message):
-    from fmpy.fmi1 import FMICallException
+def test_invalid_parameters_fail_with_a_clear_error(fmu, unzipdir, params, message):
+    from orchestrator.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(**params)
     try:
         assert math.isnan(run.get("force"))
-        with pytest.raises(FMICallException, match="discard"):
+        with pytest.raises(SimulationError, match="discard"):
             run.step(1e-3)
     finally:
         run.free()
-    out = capsys.readouterr().out
+    out = run.log()
     assert "invalid parameters" in out and message in out

@@ -93,15 +93,8 @@ def _model_run(n, h, torque, f_act, f_uef, k_uef, scenario="const_20"):
 
 
 def _start(fmu, unzipdir, name, ints=None, **reals) -> FmuRunner:
-    """An initialised instance; ``ints`` holds the Integer parameters (FmuRunner sets Reals)."""
-    run = FmuRunner(fmu, name, unzipdir)
-    run.fmu.setupExperiment(startTime=0.0)
-    run.fmu.enterInitializationMode()
-    for key, value in (ints or {}).items():
-        run.fmu.setInteger([run.vr[key]], [int(value)])
-    run.set(**reals)
-    run.fmu.exitInitializationMode()
-    return run
+    """An initialised instance with parameters ``ints`` (Integer) and ``reals``."""
+    return FmuRunner(fmu, name, unzipdir).init(**(ints or {}), **reals)
 
 
 def _fmu_run(fmu, unzipdir, n, h, torque, f_act, f_uef, k_uef, name="a", ints=None, **params):
@@ -202,13 +195,13 @@ def test_scenario_from_parameters_alone(fmu, unzipdir):
         run.free()
 
 
-def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir, capsys):
-    from fmpy.fmi1 import FMICallException
+def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir):
+    from orchestrator.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(contact_stiffness=1e11)
     try:
-        with pytest.raises(FMICallException, match="discard"):
+        with pytest.raises(SimulationError, match="discard"):
             run.step(1e-3)
     finally:
         run.free()
-    assert "contact is too fast for h_max" in capsys.readouterr().out
+    assert "contact is too fast for h_max" in run.log()
