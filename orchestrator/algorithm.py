@@ -22,6 +22,7 @@ between its inputs are not set and its outputs are held.
 
 from __future__ import annotations
 
+import graphlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -55,27 +56,15 @@ def find_algebraic_loop(
         for out, inputs in outputs.items():
             for inp in sorted(inputs):
                 graph.setdefault(f"{comp}.{inp}", []).append(f"{comp}.{out}")
-    white, grey, black = 0, 1, 2
-    color = dict.fromkeys(graph, white)
-    for start in graph:  # iterative DFS; insertion order keeps the report deterministic
-        if color[start] != white:
-            continue
-        stack = [(start, iter(graph[start]))]
-        path = [start]
-        color[start] = grey
-        while stack:
-            node, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                stack.pop()
-                path.pop()
-                color[node] = black
-            elif color.get(nxt, white) == grey:
-                return path[path.index(nxt) :] + [nxt]
-            elif color.get(nxt, white) == white:
-                color[nxt] = grey
-                path.append(nxt)
-                stack.append((nxt, iter(graph.get(nxt, ()))))
+    sorter = graphlib.TopologicalSorter()
+    for node, successors in graph.items():
+        sorter.add(node)
+        for nxt in successors:
+            sorter.add(nxt, node)  # nxt comes after node
+    try:
+        sorter.prepare()
+    except graphlib.CycleError as exc:
+        return list(exc.args[1])  # each node feeds the next, first = last
     return None
 
 

@@ -35,6 +35,8 @@ __all__ = [
     "compute_metrics",
     "percent_change",
     "analysis_window",
+    "rms",
+    "signal_rms",
 ]
 
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -105,8 +107,18 @@ def analysis_window(
     return (t0, t1), None
 
 
-def _rms(x: np.ndarray) -> float:
+def rms(x) -> float:
+    """Root mean square of the samples ``x`` about zero (NaN for none)."""
+    x = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(np.square(x)))) if len(x) else math.nan
+
+
+def signal_rms(df: pd.DataFrame, column: str, window: tuple[float, float] | None = None) -> float:
+    """:func:`rms` of one recorded signal over ``window`` (s, both ends included; default all)."""
+    x = df[column]
+    if window is not None:
+        x = x[(x.index >= window[0]) & (x.index <= window[1])]
+    return rms(x.to_numpy())
 
 
 def compute_metrics(
@@ -127,20 +139,20 @@ def compute_metrics(
     for key, name in _BODY.items():
         x = col(name)
         if x is not None:
-            out[key] = _rms(x)
+            out[key] = rms(x)
     corners: dict[str, dict[str, float]] = {}
     for key, pattern in _CORNER.items():
         per = {c: col(pattern.format(c=c)) for c in CORNERS}
         per = {c: x for c, x in per.items() if x is not None}
         if per:
             for c, x in per.items():
-                corners.setdefault(c, {})[key] = _rms(x)
-            out[key] = float(np.sqrt(np.mean([_rms(x) ** 2 for x in per.values()])))
+                corners.setdefault(c, {})[key] = rms(x)
+            out[key] = float(np.sqrt(np.mean([rms(x) ** 2 for x in per.values()])))
     if fishhook:
         for key, name in _FISHHOOK.items():
             x = col(name)
             if x is not None:
-                out[key] = _rms(x)
+                out[key] = rms(x)
         x = col("rcf")
         if x is not None:
             out["rcf_max"] = float(np.max(np.abs(x))) if len(x) else math.nan

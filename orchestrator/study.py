@@ -20,11 +20,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-
 from .jsonio import write_json
-from .metrics import METRIC_KEYS, percent_change
+from .metrics import METRIC_KEYS, percent_change, signal_rms
 from .observer import write_csv, write_parquet
 
 __all__ = ["Job", "PAPER_TABLE_1", "PAPER_TABLE_2", "paper_study", "controller_table"]
@@ -164,7 +161,7 @@ def emc_table(results: dict[str, dict], variants: list[str]) -> list[dict]:
                     "change_pct": change[key],
                 }
             )
-        uef = [_rms(r["recording"], "uef_fl.force") for r in (off, on)]
+        uef = [signal_rms(r["recording"], "uef_fl.force", r.get("window")) for r in (off, on)]
         rows.append(
             {
                 "variant": v,
@@ -176,13 +173,6 @@ def emc_table(results: dict[str, dict], variants: list[str]) -> list[dict]:
             }
         )
     return rows
-
-
-def _rms(df: pd.DataFrame, col: str, window=None) -> float:
-    x = df[col]
-    if window is not None:
-        x = x[(x.index >= window[0]) & (x.index <= window[1])]
-    return float(np.sqrt(np.mean(np.square(x.to_numpy())))) if len(x) else math.nan
 
 
 def _markdown_emc_table(rows: list[dict]) -> str:
