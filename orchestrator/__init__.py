@@ -8,7 +8,8 @@ from .execution import Execution
 from .manipulator import HoldInputs, NoEmc, SetValues
 from .metrics import compute_metrics, percent_change
 from .observer import Observer, read_recording, write_csv, write_parquet
-from .scenarios import RunResult, list_scenarios, run
+from .runs import RunResult, run
+from .scenarios import list_scenarios
 from .ssp import SspArchive, read_system, validate_ssp, variants
 
 __all__ = [

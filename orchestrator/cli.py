@@ -265,7 +265,7 @@ class _Progress:
 
 
 def _run_one(args, *, variant, emc, label, overrides=None):
-    from .scenarios import run
+    from .runs import run
 
     record = getattr(args, "record", None)
     signals = None if record is None else [s.strip() for s in record.split(",") if s.strip()]
@@ -761,7 +761,7 @@ def main(argv: list[str] | None = None) -> int:
             level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler], force=True
         )
         if getattr(args, "ssp", "") is None:
-            from .scenarios import default_ssp
+            from .runs import default_ssp
 
             args.ssp = str(default_ssp())
         return args.func(args)

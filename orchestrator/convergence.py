@@ -18,7 +18,7 @@ import pandas as pd
 
 from . import metrics as met
 from .errors import SimulationError, UserError
-from .scenarios import default_ssp, prepared, run
+from .runs import default_ssp, prepared, run
 
 __all__ = ["REFERENCE_STEP", "reference_run", "convergence", "relative_errors", "controller_model"]
 

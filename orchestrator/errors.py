@@ -34,7 +34,7 @@ class SimulationError(Exception):
 
 class RunInterrupted(KeyboardInterrupt):
     """A run stopped by Ctrl-C or SIGTERM (exit code 130). A ``KeyboardInterrupt``, so it stops a
-    script as Ctrl-C does; ``result`` is the :class:`~orchestrator.scenarios.RunResult` with status
+    script as Ctrl-C does; ``result`` is the :class:`~orchestrator.runs.RunResult` with status
     ``'interrupted'`` and what was recorded until then."""
 
     def __init__(self, result):

@@ -4,10 +4,10 @@ Why: a Python process that loaded pythonfmu 0.7.0 FMUs can abort at interpreter 
 free in pythonfmu's exit-time destructor, see :func:`orchestrator.cli.entry`), and a crash in an
 FMU's native code takes its host process with it. Run in a child, the FMUs never load in the
 caller's process: the child (a fresh Python interpreter, so it shares no state with the
-caller, notebooks included) sends the :class:`~orchestrator.scenarios.RunResult`
+caller, notebooks included) sends the :class:`~orchestrator.runs.RunResult`
 back through a pipe and leaves through ``os._exit``.
 
-What comes back is what :func:`~orchestrator.scenarios.run` gives in-process: the same
+What comes back is what :func:`~orchestrator.runs.run` gives in-process: the same
 ``RunResult`` (a failed simulation too), the same :class:`~orchestrator.errors.UserError` for
 bad input, :class:`~orchestrator.errors.RunInterrupted` with the partial result for Ctrl-C.
 A child that dies without a result (a crash in native code, killed) raises a
@@ -49,7 +49,7 @@ def _child_main() -> None:
     ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome, leaves by ``os._exit``."""
     import faulthandler
 
-    from .scenarios import run
+    from .runs import run
 
     faulthandler.enable()  # a crash in native code says so on the child's stderr
     fd = int(sys.argv[1])
@@ -90,7 +90,7 @@ def _died(proc: subprocess.Popen) -> SimulationError:
 
 
 def run_isolated(ssp, kwargs: dict, progress=None):
-    """:func:`orchestrator.scenarios.run` ``(ssp, **kwargs)`` in a child process (module
+    """:func:`orchestrator.runs.run` ``(ssp, **kwargs)`` in a child process (module
     docstring); ``progress(k, n, t)`` is called here, with the child's progress.
 
     The child is a fresh ``python`` started with :mod:`subprocess` (not multiprocessing, whose

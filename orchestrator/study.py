@@ -71,7 +71,7 @@ class Job:
 
 
 def _run_job(ssp: str, job: Job) -> dict:
-    from .scenarios import run
+    from .runs import run
 
     r = run(ssp, variant=job.variant, scenario=job.scenario, emc=job.emc, stop_time=job.stop_time)
     return {

@@ -2,7 +2,7 @@
 
 A SPEC is a TOML or JSON file::
 
-    ssp = "build/ssp/IwmEv.ssp"        # optional (default: orchestrator.scenarios.default_ssp())
+    ssp = "build/ssp/IwmEv.ssp"        # optional (default: orchestrator.runs.default_ssp())
     variant = "SystemStructure"        # optional
     scenario = "const_20"              # optional
     stop_time = 3.0                    # optional, s
@@ -14,7 +14,7 @@ A SPEC is a TOML or JSON file::
     "controller.q_re" = [100, 500, 1000]
     "vehicle.road_gd_n0" = [16e-6, 64e-6]
 
-Every point is one :func:`orchestrator.scenarios.run` on a Dask worker (each worker process loads
+Every point is one :func:`orchestrator.runs.run` on a Dask worker (each worker process loads
 its own FMUs). The results table has one row per point, in grid order whatever the scheduling:
 the swept values, ``emc``, ``status`` and every metric (SI units). Needs the ``sweep`` extra
 (``pip install 'iwm-cosim[sweep]'``).
@@ -46,7 +46,7 @@ class SweepSpec:
 
     path: str
     grid: dict[str, list]
-    ssp: str | None = None  # None: orchestrator.scenarios.default_ssp()
+    ssp: str | None = None  # None: orchestrator.runs.default_ssp()
     variant: str | None = None
     scenario: str | None = None
     stop_time: float | None = None
@@ -101,7 +101,7 @@ def read_spec(path: str | Path) -> SweepSpec:
             raise UserError(f"sweep spec {p}: {key} must be a string")
     ssp = data.get("ssp")
     if ssp is None:
-        from .scenarios import default_ssp
+        from .runs import default_ssp
 
         ssp = str(default_ssp())
     if not Path(ssp).is_absolute() and not Path(ssp).exists() and (p.parent / ssp).exists():
@@ -132,7 +132,7 @@ def points(spec: SweepSpec) -> list[dict]:
 def run_point(spec: SweepSpec, point: dict) -> dict:
     """One point (on a worker): the run's status, error and metrics (no recording). Never raises:
     bad input is status ``error``, any other exception ``failed`` with its type and message."""
-    from .scenarios import run
+    from .runs import run
 
     overrides = list(spec.fixed) + _overrides(point)
     try:
@@ -168,7 +168,7 @@ def check_spec(spec: SweepSpec) -> None:
     the SSP, variant and scenario, the fixed overrides, the stop time and step, and every grid
     value's name and type. Reads the SSP and its FMUs; instantiates nothing."""
     from .manipulator import SetValues
-    from .scenarios import prepared
+    from .runs import prepared
 
     with prepared(
         spec.ssp,

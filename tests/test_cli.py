@@ -122,11 +122,11 @@ def test_user_errors_exit_2_with_one_named_line(capsys, ssp, argv, message):
 
 
 def test_missing_default_ssp_is_a_user_error(capsys, tmp_path, monkeypatch):
-    from orchestrator import scenarios
+    from orchestrator import runs
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.delenv(scenarios.SSP_ENV, raising=False)
-    monkeypatch.setattr(scenarios, "PROJECT_SSP", tmp_path / "nowhere" / "IwmEv.ssp")
+    monkeypatch.delenv(runs.SSP_ENV, raising=False)
+    monkeypatch.setattr(runs, "PROJECT_SSP", tmp_path / "nowhere" / "IwmEv.ssp")
     code, _, err = _cli(capsys, "run")
     assert code == 2 and "no SSP given" in err and "IWM_COSIM_SSP" in err and "make ssp" in err
 
@@ -134,13 +134,13 @@ def test_missing_default_ssp_is_a_user_error(capsys, tmp_path, monkeypatch):
 def test_the_default_ssp_is_found_from_any_folder_or_named_by_the_environment(
     capsys, ssp, tmp_path, monkeypatch
 ):
-    from orchestrator import scenarios
+    from orchestrator import runs
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.delenv(scenarios.SSP_ENV, raising=False)
+    monkeypatch.delenv(runs.SSP_ENV, raising=False)
     code, out, _ = _cli(capsys, "scenarios", "--json")  # the project's, built by make ssp
     assert code == 0 and "const_20" in {r["name"] for r in _one_json(out)["scenarios"]}
-    monkeypatch.setenv(scenarios.SSP_ENV, str(ssp))  # the fixture SSP: scenarios slow and fast
+    monkeypatch.setenv(runs.SSP_ENV, str(ssp))  # the fixture SSP: scenarios slow and fast
     code, out, _ = _cli(capsys, "scenarios", "--json")
     assert code == 0 and {r["name"] for r in _one_json(out)["scenarios"]} == {"slow", "fast"}
 

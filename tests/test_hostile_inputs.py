@@ -249,7 +249,7 @@ def test_integer_values_beyond_32_bits_in_an_ssv_are_refused_by_the_schema(tmp_p
 
 
 def test_the_largest_32_bit_integer_is_passed_unchanged(folder):
-    from orchestrator.scenarios import prepared
+    from orchestrator.runs import prepared
 
     with prepared(folder, overrides=["p.count=2147483647"], stop_time=0.001) as prep:
         prep.execution.initialize(0.001)
@@ -297,13 +297,13 @@ def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishe
 
 
 def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_path):
-    import orchestrator.scenarios
+    import orchestrator.runs
     from orchestrator.sweep import read_spec, row, run_point
 
     def boom(*args, **kwargs):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(orchestrator.scenarios, "run", boom)
+    monkeypatch.setattr(orchestrator.runs, "run", boom)
     spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'))
     result = run_point(spec, {"emc": True, "values": {"g.gain": 1.0}})
     assert result == {"status": "failed", "error": "RuntimeError: boom; second line", "metrics": {}}
@@ -398,12 +398,12 @@ def test_sigterm_during_a_sweep_exits_130_and_keeps_the_finished_points(tmp_path
 def test_an_unusable_out_folder_is_bad_input_before_the_run(
     capsys, monkeypatch, tmp_path, folder, where, command
 ):
-    import orchestrator.scenarios
+    import orchestrator.runs
 
     def no_run(*args, **kwargs):
         raise AssertionError("ran before checking --out")
 
-    monkeypatch.setattr(orchestrator.scenarios, "run", no_run)
+    monkeypatch.setattr(orchestrator.runs, "run", no_run)
     (tmp_path / "f").write_text("a file")
     out = tmp_path / "f" if where == "file" else tmp_path / "f" / "sub"
     argv = {

@@ -17,7 +17,7 @@ from orchestrator.errors import SimulationError, UserError
 from orchestrator.execution import Execution
 from orchestrator.manipulator import HoldInputs, SetValues
 from orchestrator.observer import Observer, read_recording, write_csv, write_parquet
-from orchestrator.scenarios import run
+from orchestrator.runs import run
 from orchestrator.ssp import read_system
 from orchestrator.sspwrite import ssd_xml, ssv_xml
 

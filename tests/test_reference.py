@@ -11,7 +11,7 @@ from conftest import FMU_DIR, ROOT, built_fmu
 from orchestrator.convergence import convergence, reference_run, relative_errors
 from orchestrator.metrics import METRIC_KEYS
 from orchestrator.pack import pack
-from orchestrator.scenarios import run
+from orchestrator.runs import run
 
 CONST_20_TEST = 3.0  # s of const_20 (the test length); the RMS window is then 1-3 s
 

@@ -13,11 +13,12 @@ from lxml import etree
 
 from orchestrator import sspgen
 from orchestrator.pack import pack
-from orchestrator.scenarios import list_scenarios, run
+from orchestrator.runs import run
+from orchestrator.scenarios import list_scenarios
 from orchestrator.ssp import NS, SspArchive, read_system, validate_document, validate_ssp, variants
 
 SOURCES = ROOT / "ssp"
-SHORT = 0.5  # s of const_20 per run: ~1 s wall each
+SHORT = 1.5  # s of const_20 per run: the RMS window (from 1 s) half a second long, ~2 s wall each
 
 
 @pytest.fixture(scope="module")
