@@ -16,9 +16,7 @@ import math
 import os
 import signal
 import sys
-import tempfile
-import time
-from pathlib import Path
+from collections.abc import Callable
 
 from .errors import SimulationError, UserError, one_line
 
@@ -228,118 +226,59 @@ def _emit(obj: dict) -> None:
     sys.stdout.flush()
 
 
-class _Progress:
-    """A tqdm bar on a terminal; otherwise a line every 10 % (or every 10 s, whichever comes
-    first) of runs of 1000 steps or more."""
-
-    EVERY_S = 10.0
-
-    def __init__(self, label: str):
-        self.label = label
-        self.bar = None
-        self.tty = sys.stderr.isatty()
-        self.start = time.perf_counter()
-        self.last = self.start
-        self.next_line = 10
-
-    def __call__(self, k: int, n: int, t: float) -> None:
-        if self.tty:
-            if self.bar is None:
-                from tqdm import tqdm
-
-                self.bar = tqdm(total=n, desc=self.label, unit="step", file=sys.stderr, leave=False)
-            self.bar.update(k - self.bar.n)
-        elif n >= 1000 and (100 * k >= self.next_line * n or time.perf_counter() - self.last >= self.EVERY_S):
-            self.last = time.perf_counter()
-            print(
-                f"{self.label}: {100 * k // n:3d} %  t={t:.4g} s  {k}/{n} steps  "
-                f"{time.perf_counter() - self.start:.1f} s wall",
-                file=sys.stderr,
-                flush=True,
-            )
-            self.next_line = 100 * k // n // 10 * 10 + 10
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
+def _say(command: str) -> Callable[[str], None]:
+    """A note on stderr for ``command`` (a metric window that is not the scenario's, ...)."""
+    return lambda text: print(f"{PROG} {command}: note: {text}", file=sys.stderr, flush=True)
 
 
-def _run_one(args, *, variant, emc, label, overrides=None):
-    from .runs import run
-
+def _signals(args) -> list[str] | None:
     record = getattr(args, "record", None)
     signals = None if record is None else [s.strip() for s in record.split(",") if s.strip()]
     if signals is not None and not signals:
         raise UserError(f"--record {record!r}: no signals given (expected INSTANCE.VARIABLE,...)")
-    progress = _Progress(label)
-    try:
-        with contextlib.redirect_stdout(sys.stderr):
-            return run(
-                args.ssp,
-                variant=variant,
-                scenario=args.scenario,
-                overrides=args.set if overrides is None else overrides,
-                stop_time=args.stop_time,
-                step_size=args.step,
-                algorithm=args.algorithm,
-                emc=emc,
-                coupling=getattr(args, "coupling", "jacobian"),
-                signals=signals,
-                interval=getattr(args, "interval", None),
-                progress=progress,
-            )
-    finally:
-        progress.close()
-
-
-def _unit(key: str) -> str:
-    from .metrics import METRIC_UNITS
-
-    return METRIC_UNITS.get(key, "")
-
-
-def _format_metrics(metrics: dict) -> list[str]:
-    lines = []
-    for key, value in metrics.items():
-        if key != "corners":
-            lines.append(f"  {key:14s} {value:.6g} {_unit(key)}")
-    for corner, values in metrics.get("corners", {}).items():
-        lines.append(f"  {corner}: " + "  ".join(f"{k} {v:.6g} {_unit(k)}" for k, v in values.items()))
-    return lines
-
-
-def _window_line(result) -> str:
-    if result.window is None:
-        return "  no metrics"
-    scen = result.scenario_window
-    of = f" (scenario's RMS window {scen[0]:g}-{scen[1]:g} s)" if scen else " (the whole recording)"
-    return f"  metrics over {result.window[0]:g}-{result.window[1]:g} s{of}"
-
-
-def _note_window(result, command: str, label: str = "") -> None:
-    """A metric window that is not the scenario's, said on stderr."""
-    if result.window_note:
-        print(f"{PROG} {command}: note: {label}{result.window_note}", file=sys.stderr)
+    return signals
 
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
     from .errors import RunInterrupted
+    from .outputs import out_dir, save_json, write_run
+    from .progress import Progress
+    from .runs import run
+    from .tables import metric_lines, window_line
 
-    out = _out_dir(args.out) if args.out else None
+    out = out_dir(args.out) if args.out else None
+    signals = _signals(args)
+    progress = Progress("run")
     try:
-        result = _run_one(args, variant=args.variant, emc=not args.no_emc, label="run")
+        with contextlib.redirect_stdout(sys.stderr):
+            result = run(
+                args.ssp,
+                variant=args.variant,
+                scenario=args.scenario,
+                overrides=args.set,
+                stop_time=args.stop_time,
+                step_size=args.step,
+                algorithm=args.algorithm,
+                emc=not args.no_emc,
+                coupling=args.coupling,
+                signals=signals,
+                interval=args.interval,
+                progress=progress,
+            )
     except RunInterrupted as exc:
         result = exc.result
+    finally:
+        progress.close()
     summary = result.summary()
     code = {"ok": 0, "interrupted": 130}.get(result.status, 1)
     if out:
         try:
-            _write_outputs(out, result, summary)
+            write_run(out, result, summary)
         except KeyboardInterrupt:  # the metrics must not say "ok" for results not all written
             summary.update(status="interrupted", error="interrupted while writing the results")
             with contextlib.suppress(UserError):
-                _write_json(out / "metrics.json", summary)
+                save_json(out / "metrics.json", summary)
             print(f"{PROG} run: interrupted while writing to {out}; metrics.json says so", file=sys.stderr)
             return 130
     if args.json:
@@ -349,9 +288,10 @@ def cmd_run(args) -> int:
             f"{result.variant} / {result.scenario or '(no scenario)'} / EMC {'on' if result.emc else 'off'}: "
             f"{result.status}, {result.steps} steps of {result.step_size:g} s in {result.wall_s:.2f} s"
         )
-        print(_window_line(result))
-        print("\n".join(_format_metrics(result.metrics)))
-    _note_window(result, "run")
+        print(window_line(result))
+        print("\n".join(metric_lines(result.metrics)))
+    if result.window_note:
+        _say("run")(result.window_note)
     if code == 130:
         t = getattr(result.exception, "time", None)
         at = f" at t={t:.6g} s" if t is not None else ""
@@ -361,135 +301,45 @@ def cmd_run(args) -> int:
     return code
 
 
-def _write_outputs(out: Path, result, summary: dict) -> None:
-    """The recording, the plot, then ``metrics.json`` last and atomically: a ``metrics.json``
-    is only there once everything it describes is written."""
-    from .observer import write_csv, write_parquet
-
-    try:
-        (out / "metrics.json").unlink(missing_ok=True)  # a previous run's must not stand for this one
-        write_parquet(result.recording, out / "recording.parquet")
-        write_csv(result.recording, out / "recording.csv")
-        if len(result.recording.index):
-            from .plots import plot_traces
-
-            plot_traces(
-                result.recording, out / "traces.png", title=f"{result.variant} {result.scenario or ''}"
-            )
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot write results: {exc}") from None
-    _write_json(out / "metrics.json", summary)
-
-
 def cmd_compare(args) -> int:
-    from .metrics import percent_change
-    from .ssp import open_ssp, variants
+    from .compare import compare
+    from .progress import Progress
+    from .tables import compare_lines
 
-    archive, _ = open_ssp(args.ssp)
-    with archive:
-        available = variants(archive)
-    wanted = [v.strip() for v in args.variants.split(",") if v.strip()] if args.variants else available
-    unknown = [v for v in wanted if v not in available]
-    if unknown:
-        raise UserError(f"{args.ssp}: no variant(s) {unknown}; variants: {', '.join(available)}")
-    emcs = {"both": (True, False), "on": (True,), "off": (False,)}[args.emc]
-    overrides = _overrides_per_variant(args.ssp, wanted, args.set)
-    runs = []
-    for v in wanted:
-        for emc in emcs:
-            label = f"{v} EMC {'on' if emc else 'off'}"
-            r = _run_one(args, variant=v, emc=emc, label=label, overrides=overrides[v])
-            _note_window(r, "compare", f"{label}: ")
-            runs.append(r)
-    base = next((r for r in runs if r.variant == "Passive" and r.emc and r.status == "ok"), None)
-    base = base or next((r for r in runs if r.status == "ok"), None)
-    rows = []
-    for r in runs:
-        row = {
-            "variant": r.variant,
-            "emc": r.emc,
-            "status": r.status,
-            "metrics": r.metrics,
-            "wall_s": round(r.wall_s, 6),
-            "steps": r.steps,
-        }
-        if base is not None and r.status == "ok":
-            row["change_pct"] = percent_change(r.metrics, base.metrics)
-        if r.error:
-            row["error"] = r.error
-        rows.append(row)
-    failed = [r for r in runs if r.status != "ok"]
-    report = {
-        "scenario": args.scenario,
-        "baseline": {"variant": base.variant, "emc": base.emc} if base else None,
-        "runs": rows,
-        "units": {k: _unit(k) for k in _keys_of(runs)},
-        "status": "ok" if not failed else "failed",
-    }
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()] if args.variants else None
+    with contextlib.redirect_stdout(sys.stderr):
+        report = compare(
+            args.ssp,
+            scenario=args.scenario,
+            variants=variants,
+            emc=args.emc,
+            overrides=args.set,
+            progress=Progress,
+            note=_say("compare"),
+            stop_time=args.stop_time,
+            step_size=args.step,
+            algorithm=args.algorithm,
+        )
     if args.json:
         _emit(report)
     else:
-        keys = _keys_of(runs)
-        ref = report["baseline"]
-        where = f"{ref['variant']}, EMC {'on' if ref['emc'] else 'off'}" if ref else "nothing"
-        print(f"scenario {args.scenario}; change against {where}")
-        print(f"{'variant':16s} {'EMC':4s} " + " ".join(f"{k:>14s}" for k in keys))
-        print(f"{'':21s} " + " ".join(f"{'[' + _unit(k) + ']':>14s}" for k in keys))
-        for row in rows:
-            vals = " ".join(f"{row['metrics'].get(k, math.nan):14.6g}" for k in keys)
-            print(f"{row['variant']:16s} {'on' if row['emc'] else 'off':4s} {vals}  {row['status']}")
-            if "change_pct" in row:
-                pct = " ".join(
-                    f"{row['change_pct'][k]:+13.2f}%"
-                    if row["change_pct"].get(k) is not None
-                    else f"{'-':>14s}"
-                    for k in keys
-                )
-                print(f"{'':21s} {pct}")
+        print("\n".join(compare_lines(report)))
+    failed = [r for r in report["runs"] if r["status"] != "ok"]
     for r in failed:
         print(
-            f"{PROG} compare: {r.variant} EMC {'on' if r.emc else 'off'} failed: {r.error}", file=sys.stderr
+            f"{PROG} compare: {r['variant']} EMC {'on' if r['emc'] else 'off'} failed: {r.get('error')}",
+            file=sys.stderr,
         )
     return 1 if failed else 0
 
 
-def _keys_of(runs) -> list[str]:
-    """The metric keys of the first run that has metrics."""
-    for r in runs:
-        if r.metrics:
-            return [k for k in r.metrics if k != "corners"]
-    return []
-
-
-def _overrides_per_variant(ssp, variants: list[str], assignments: list[str]) -> dict[str, list[str]]:
-    """``--set`` for each variant: an assignment to a component a variant lacks (the controller of
-    ``Passive``) is left out of that variant's runs, and said so; one that names a component no
-    compared variant has is bad input."""
-    from .manipulator import parse_assignment
-    from .ssp import open_ssp, read_system
-
-    archive, _ = open_ssp(ssp)
-    with archive:
-        components = {v: {c.name for c in read_system(archive, v).components} for v in variants}
-    out = {v: [] for v in variants}
-    for text in assignments:
-        comp = parse_assignment(text)[0]
-        having = [v for v in variants if comp in components[v]]
-        if not having:
-            raise UserError(f"--set {text!r}: no compared variant has a component {comp!r}")
-        for v in having:
-            out[v].append(text)
-        for v in sorted(set(variants) - set(having)):
-            print(f"{PROG} compare: note: --set {text} not applied to {v} (no {comp!r})", file=sys.stderr)
-    return out
-
-
 def cmd_convergence(args) -> int:
     from .convergence import REFERENCE_STEP, convergence
+    from .outputs import out_dir, write_convergence
+    from .progress import Progress
+    from .tables import convergence_lines
 
-    if args.out:
-        _out_dir(args.out)
-
+    out = out_dir(args.out) if args.out else None
     steps = None
     if args.steps:
         try:
@@ -497,79 +347,47 @@ def cmd_convergence(args) -> int:
         except argparse.ArgumentTypeError as exc:
             raise UserError(f"--steps: {exc}") from None
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-    bars: list[_Progress] = []
+    bars: list[Progress] = []
 
-    def progress(label: str) -> _Progress:
+    def progress(label: str) -> Progress:
         for done in bars:
             done.close()
-        bars.append(_Progress(f"  {label}"))
+        bars.append(Progress(f"  {label}"))
         return bars[-1]
 
-    with contextlib.redirect_stdout(sys.stderr):
-        study = convergence(
-            args.ssp,
-            variant=args.variant,
-            scenario=args.scenario,
-            overrides=args.set,
-            stop_time=args.stop_time,
-            steps=steps,
-            reference_step=args.reference_step or REFERENCE_STEP,
-            log=log,
-            progress=progress,
-        )
-    for done in bars:
-        done.close()
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            study = convergence(
+                args.ssp,
+                variant=args.variant,
+                scenario=args.scenario,
+                overrides=args.set,
+                stop_time=args.stop_time,
+                steps=steps,
+                reference_step=args.reference_step or REFERENCE_STEP,
+                log=log,
+                progress=progress,
+            )
+    finally:
+        for done in bars:
+            done.close()
     report = study | {"status": "ok"}
-    if args.out:
-        _write_convergence(Path(args.out), report)
+    if out:
+        write_convergence(out, report)
     if args.json:
         _emit(report)
     else:
-        print(_convergence_table(report))
+        print("\n".join(convergence_lines(report)))
     return 0
 
 
-def _convergence_table(study: dict) -> str:
-    keys = [k for k in study["reference"] if k != "corners"]
-    lines = [
-        f"{study['variant']} / {study['scenario']} / {study['stop_time']:g} s; "
-        f"default step {1e3 * study['default_step']:g} ms; reference step {study['reference_step']:g} s",
-        f"{'coupling':9s} {'H [ms]':>7s} " + " ".join(f"{k:>11s}" for k in keys) + "  (relative error, %)",
-    ]
-    for r in study["runs"]:
-        errs = " ".join(
-            f"{100 * r['rel_err'][k]:+11.3f}" if r["rel_err"].get(k) is not None else f"{'-':>11s}"
-            for k in keys
-        )
-        lines.append(f"{r['coupling']:9s} {1e3 * r['step']:7.3g} {errs}")
-    lines.append(f"{'reference':17s} " + " ".join(f"{study['reference'][k]:11.4g}" for k in keys))
-    return "\n".join(lines)
-
-
-def _write_convergence(out: Path, study: dict) -> None:
-    from .plots import plot_convergence
-
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        _write_json(out / "convergence.json", study)
-        keys = [k for k in study["reference"] if k != "corners"]
-        rows = ["coupling,step_s," + ",".join(f"{k},{k}_rel_err" for k in keys)]
-        rows.append("reference,," + ",".join(f"{study['reference'][k]!r}," for k in keys))
-        for r in study["runs"]:
-            cells = [f"{r['metrics'][k]!r},{r['rel_err'][k]!r}" for k in keys]
-            rows.append(f"{r['coupling']},{r['step']!r}," + ",".join(cells))
-        (out / "convergence.csv").write_text("\n".join(rows) + "\n")
-        plot_convergence(study, out / "convergence.png")
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot write results: {exc}") from None
-
-
 def cmd_paper(args) -> int:
+    from .outputs import out_dir
     from .study import paper_study
 
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be at least 1")
-    _out_dir(args.out)
+    out_dir(args.out)
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     with contextlib.redirect_stdout(sys.stderr):
         report = paper_study(args.ssp, args.out, quick=args.quick, workers=args.workers, log=log)
@@ -590,10 +408,12 @@ def cmd_paper(args) -> int:
 def cmd_sweep(args) -> int:
     import pandas as pd
 
+    from .metrics import METRIC_UNITS
+    from .outputs import out_dir, save_json
     from .sweep import read_spec, sweep
 
     spec = read_spec(args.spec)
-    out = _out_dir(args.out) if args.out else None
+    out = out_dir(args.out) if args.out else None
 
     def progress(done, total, point):
         print(f"sweep: {done}/{total} {point['values']} emc={point['emc']}", file=sys.stderr, flush=True)
@@ -614,7 +434,7 @@ def cmd_sweep(args) -> int:
         where = f"; the finished points are in {out / 'sweep.csv'}" if out else ""
         if out:
             rows = pd.read_csv(out / "sweep.csv").to_dict("records")
-            _write_json(out / "sweep.json", {"spec": spec.path, "points": rows, "status": "interrupted"})
+            save_json(out / "sweep.json", {"spec": spec.path, "points": rows, "status": "interrupted"})
         print(f"{PROG} sweep: interrupted{where}", file=sys.stderr)
         if args.json:
             _emit({"spec": spec.path, "points": rows or [], "status": "interrupted"})
@@ -623,11 +443,11 @@ def cmd_sweep(args) -> int:
     report = {
         "spec": spec.path,
         "points": rows,
-        "units": {k: _unit(k) for k in rows[0] if _unit(k)} if rows else {},
+        "units": {k: METRIC_UNITS[k] for k in (rows[0] if rows else {}) if k in METRIC_UNITS},
         "status": "ok" if not failed else "failed",
     }
     if out:
-        _write_json(out / "sweep.json", report)
+        save_json(out / "sweep.json", report)
     if args.json:
         _emit(report)
     else:
@@ -635,29 +455,6 @@ def cmd_sweep(args) -> int:
     for r in failed:
         print(f"{PROG} sweep: point failed: {r.get('error')}", file=sys.stderr)
     return 1 if failed else 0
-
-
-def _out_dir(text: str | Path) -> Path:
-    """``--out DIR``, created and checked writable before anything runs (an unusable folder is
-    bad input, not a finished run's results thrown away)."""
-    out = Path(text)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
-            pass
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
-    return out
-
-
-def _write_json(path: Path, obj: dict) -> None:
-    """Write ``obj`` as JSON to ``path`` atomically; an error is bad input naming the folder."""
-    from .jsonio import write_json
-
-    try:
-        write_json(path, obj)
-    except OSError as exc:
-        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None
 
 
 def cmd_validate(args) -> int:
@@ -682,47 +479,22 @@ def cmd_validate(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from .scenarios import list_scenarios, scenario_binding, vehicle_scenario
-    from .ssp import open_ssp
+    from .scenarios import describe_scenarios
+    from .tables import scenario_lines
 
-    archive, _ = open_ssp(args.ssp)
-    rows = []
-    with archive:
-        for name in list_scenarios(archive):
-            binding = scenario_binding(archive, name)
-            params = {p.name: p.value for p in binding.parameters}
-            row = {"name": name, "file": binding.origin}
-            try:
-                s = vehicle_scenario(params)
-            except UserError:
-                s = None
-            if s is not None:
-                row.update(
-                    kind=s.kind,
-                    v_start=s.v_start,
-                    v_end=s.v_end,
-                    duration=s.duration,
-                    window=list(s.analysis_window()),
-                )
-            rows.append(row)
+    rows = describe_scenarios(args.ssp)
     if args.json:
         _emit({"scenarios": rows, "status": "ok"})
     else:
-        for r in rows:
-            if "kind" in r:
-                print(
-                    f"{r['name']:14s} {r['kind']:9s} {r['v_start']:5.1f} -> {r['v_end']:5.1f} m/s  "
-                    f"{r['duration']:5.1f} s  RMS window {r['window'][0]:g}-{r['window'][1]:g} s"
-                )
-            else:
-                print(r["name"])
+        print("\n".join(scenario_lines(rows)))
     return 0
 
 
 def cmd_uef(args) -> int:
     from . import characteristic
+    from .outputs import out_dir
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     try:
         with contextlib.redirect_stdout(sys.stderr if args.json else sys.stdout):
             table = characteristic.run(out)

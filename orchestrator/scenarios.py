@@ -12,7 +12,14 @@ from __future__ import annotations
 from .errors import UserError
 from .ssp import SspArchive, read_parameter_set
 
-__all__ = ["SCENARIO_DIR", "SCENARIO_COMPONENT", "list_scenarios", "scenario_binding", "vehicle_scenario"]
+__all__ = [
+    "SCENARIO_DIR",
+    "SCENARIO_COMPONENT",
+    "describe_scenarios",
+    "list_scenarios",
+    "scenario_binding",
+    "vehicle_scenario",
+]
 
 SCENARIO_DIR = "resources/scenarios"
 SCENARIO_COMPONENT = "vehicle"
@@ -51,3 +58,30 @@ def vehicle_scenario(parameters: dict):
         return scenario_from_parameters({k: parameters[k] for k in keys})
     except ValueError as exc:
         raise UserError(f"{SCENARIO_COMPONENT}: the scenario parameters are inconsistent: {exc}") from None
+
+
+def describe_scenarios(ssp) -> list[dict]:
+    """Every scenario of the SSP at ``ssp``: ``name``, ``file`` and, for a vehicle scenario,
+    ``kind``, ``v_start``, ``v_end`` (m/s), ``duration`` (s) and the RMS ``window`` (s)."""
+    from .ssp import open_ssp
+
+    archive, _ = open_ssp(ssp)
+    rows = []
+    with archive:
+        for name in list_scenarios(archive):
+            binding = scenario_binding(archive, name)
+            row = {"name": name, "file": binding.origin}
+            try:
+                s = vehicle_scenario({p.name: p.value for p in binding.parameters})
+            except UserError:
+                s = None
+            if s is not None:
+                row.update(
+                    kind=s.kind,
+                    v_start=s.v_start,
+                    v_end=s.v_end,
+                    duration=s.duration,
+                    window=list(s.analysis_window()),
+                )
+            rows.append(row)
+    return rows
