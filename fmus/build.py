@@ -28,7 +28,8 @@ from pathlib import Path
 __all__ = ["FMUS", "FmuSpec", "build_fmu", "build_all", "bundle_name"]
 
 HERE = Path(__file__).resolve().parent
-REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\n"
+# numba (and its llvmlite) compile the physics; without them the FMUs run as plain Python (slower)
+REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\nnumba>=0.60\nllvmlite>=0.43\n"
 
 # pythonfmu 0.7.0's fmi2Instantiate re-executes this file with the module's globals and then
 # releases one reference to those globals that it never took. A module whose globals nothing

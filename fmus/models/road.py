@@ -34,7 +34,9 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.optimize import brentq
+
+from .jit import kernel
+from .roots import bisect_root
 
 __all__ = [
     "ISO8608_GD_N0",
@@ -44,6 +46,7 @@ __all__ = [
     "iso8608_psd",
     "road_from_parameters",
     "road_to_parameters",
+    "corner_road",
 ]
 
 #: ISO 8608 class → geometric-mean Gd(n0) at n0 = 0.1 cycles/m (m³); ×4 per class.
@@ -146,7 +149,7 @@ def _phase_spread(rho: float) -> float:
         return 0.0
     if rho <= 0.0:
         return math.pi
-    return brentq(lambda b: math.sin(b) / b - rho, 1e-12, math.pi)
+    return bisect_root(lambda b: math.sin(b) / b - rho, 1e-12, math.pi)
 
 
 class RoadProfile:
@@ -196,7 +199,6 @@ class RoadProfile:
         fade = x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
         dfade = 30.0 * x**2 * (1.0 - x) ** 2 / spec.lead_in
         self._coef = []
-        self._tables = []
         ddx = 2j * np.pi * np.arange(n_int // 2 + 1) / length  # d/ds of exp(2πi·n·s)
         raw = []
         for phi in self.phases:
@@ -225,7 +227,9 @@ class RoadProfile:
             e1, e2, e3 = c1 / h, 2.0 * c2 / h, 3.0 * c3 / h  # dz/ds = e1 + t(e2 + t e3)
             coef = np.stack([c0, c1, c2, c3, e1, e2, e3])
             self._coef.append(coef)
-            self._tables.append(list(zip(*(row.tolist() for row in coef), strict=True)))
+        # (track, interval, coefficient) for the corner kernel
+        self.table = np.ascontiguousarray(np.stack([c.T for c in self._coef]))
+        self.last_interval = self._n - 1
 
     # -- vectorised evaluation ---------------------------------------------------------------
     def _eval(self, track, s, deriv: bool) -> np.ndarray:
@@ -260,7 +264,7 @@ class RoadProfile:
 
         Front wheels at ``s_front`` (m) on the left/right tracks, rear wheels at
         ``s_front − wheelbase`` on the same tracks. The vertical road velocity of a wheel is
-        ``v·dz/ds``. Pure-Python scalar evaluation (a few µs).
+        ``v·dz/ds``. Evaluated by the kernel :func:`corner_road` (the vehicle calls it directly).
         """
         if not s_front <= self.length:
             if math.isnan(s_front):  # the caller's state went non-finite (an RK4 stage diverged)
@@ -268,24 +272,37 @@ class RoadProfile:
             raise ValueError(f"s_front = {s_front!r} m is beyond the road length {self.length!r} m")
         if not 0.0 <= wheelbase < math.inf:
             raise ValueError(f"wheelbase must be finite and >= 0, got {wheelbase!r}")
-        left, right = self._tables
-        last = self._n - 1
-        out_z = [0.0, 0.0, 0.0, 0.0]
-        out_d = [0.0, 0.0, 0.0, 0.0]
-        for j, s in ((0, s_front), (2, s_front - wheelbase)):
+        z, dz = np.zeros(4), np.zeros(4)
+        corner_road(self.table, self._inv_h, self.last_interval, float(s_front), float(wheelbase), z, dz)
+        return z, dz
+
+
+@kernel
+def corner_road(table, inv_h, last, s_front, wheelbase, z, dz):
+    """Road heights ``z`` (m) and slopes ``dz`` under fl, fr, rl, rr (written in place).
+
+    table: (2, n, 7) Hermite coefficients (track, interval, c0..c3 and e1..e3 of
+    :class:`RoadProfile`); inv_h: 1/grid step (1/m); last: index of the last interval;
+    s_front: m, front-axle position (the caller checks it lies on the road); wheelbase: m.
+    Heights are 0 where s ≤ 0 (the flat start).
+    """
+    for axle in range(2):
+        s = s_front if axle == 0 else s_front - wheelbase
+        for track in range(2):
+            j = 2 * axle + track
             if s > 0.0:
-                x = s * self._inv_h
+                x = s * inv_h
                 i = int(x)
                 if i > last:
                     i = last
                 t = x - i
-                c0, c1, c2, c3, e1, e2, e3 = left[i]
-                out_z[j] = c0 + t * (c1 + t * (c2 + t * c3))
-                out_d[j] = e1 + t * (e2 + t * e3)
-                c0, c1, c2, c3, e1, e2, e3 = right[i]
-                out_z[j + 1] = c0 + t * (c1 + t * (c2 + t * c3))
-                out_d[j + 1] = e1 + t * (e2 + t * e3)
-        return np.array(out_z), np.array(out_d)
+                z[j] = table[track, i, 0] + t * (
+                    table[track, i, 1] + t * (table[track, i, 2] + t * table[track, i, 3])
+                )
+                dz[j] = table[track, i, 4] + t * (table[track, i, 5] + t * table[track, i, 6])
+            else:
+                z[j] = 0.0
+                dz[j] = 0.0
 
 
 # -- FMU-friendly flat parameters -------------------------------------------------------------

@@ -37,7 +37,9 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.optimize import brentq
+
+from .jit import elementwise, kernel
+from .roots import bisect_root
 
 __all__ = [
     "MagicFormula",
@@ -50,9 +52,13 @@ __all__ = [
     "slip",
     "transient_slip_rates",
     "tyre_forces",
+    "mf_forces",
+    "slip_rates",
+    "rolling_moment",
+    "regularised",
 ]
 
-_SMALL = 8  # up to this many wheels the scalar (pure Python) kernel is faster than numpy
+_SMALL = 8  # up to this many wheels slip's scalar (pure Python) kernel is faster than numpy
 
 
 @dataclass(frozen=True)
@@ -114,10 +120,8 @@ class MagicFormula:
         # Peak of sin(C·atan(φ)) where φ = (1 − E)u + E·atan(u) = tan(π/(2C)), u = B·x.
         object.__setattr__(self, "_u_peak_x", _peak_u(self.c_x, self.e_x))
         object.__setattr__(self, "_u_peak_y", _peak_u(self.c_y, self.e_y))
-        # Constants of the scalar kernel (one tuple: a single attribute lookup per call).
-        object.__setattr__(
-            self,
-            "_k",
+        # Constants of the kernels (:data:`MF_CONSTANTS` names them).
+        k = np.array(
             (
                 float(self.fz0),
                 1.0 / self.fz0,
@@ -133,13 +137,21 @@ class MagicFormula:
                 float(self.e_x),
                 float(self.e_y),
                 float(self.k_x),
-            ),
+                float(self.sigma_kappa),
+                float(self.sigma_alpha),
+                float(self.v_low),
+                float(self.rolling_resistance),
+            )
         )
+        k.setflags(write=False)
+        object.__setattr__(self, "constants", k)
 
 
 def _peak_u(c: float, e: float) -> float:
     target = math.tan(math.pi / (2.0 * c))
-    return brentq(lambda u: (1.0 - e) * u + e * math.atan(u) - target, 0.0, 10.0 * target / min(1.0, 1.0 - e))
+    return bisect_root(
+        lambda u: (1.0 - e) * u + e * math.atan(u) - target, 0.0, 10.0 * target / min(1.0, 1.0 - e)
+    )
 
 
 def _mu_factor(fz: np.ndarray, mf: MagicFormula) -> np.ndarray:
@@ -180,12 +192,27 @@ def peak_slips(fz, mf: MagicFormula) -> tuple[np.ndarray, np.ndarray]:
     return mf._u_peak_x / bx, mf._u_peak_y / by
 
 
-def _forces_scalar(kappa: float, alpha: float, fz: float, k: tuple) -> tuple[float, float]:
+#: Names of the entries of :attr:`MagicFormula.constants`, the kernels' view of the coefficients.
+MF_CONSTANTS = (
+    "fz0", "1/fz0", "mu_load", "k_x/(c_x mu_x u_peak_x)", "1/(c_y mu_y u_peak_y)", "1/(k_y2 fz0)",
+    "2 k_y1/k_y2", "u_peak_x", "u_peak_y", "c_x", "c_y", "e_x", "e_y", "k_x", "sigma_kappa",
+    "sigma_alpha", "v_low", "rolling_resistance",
+)  # fmt: skip
+
+
+@kernel
+def mf_forces(kappa, alpha, fz, k):
+    """Combined-slip forces (F_x, F_y) in N of one wheel and whether the inputs were finite.
+
+    kappa (–), alpha (rad), fz (N); ``k`` the coefficients :attr:`MagicFormula.constants`.
+    Non-finite inputs give ``(nan, nan, False)``; ``fz <= 0`` gives zero force.
+    """
     if not (math.isfinite(kappa) and math.isfinite(alpha) and math.isfinite(fz)):
-        raise ValueError(f"tyre_forces: non-finite input kappa={kappa!r}, alpha={alpha!r}, fz={fz!r}")
+        return math.nan, math.nan, False
     if fz <= 0.0:
-        return 0.0, 0.0
-    fz0, inv_fz0, mu_load, ax, ay, inv_ky2fz0, ky_a, upx, upy, cx, cy, ex, ey, kx = k
+        return 0.0, 0.0, True
+    fz0, inv_fz0, mu_load, ax, ay, inv_ky2fz0, ky_a = k[0], k[1], k[2], k[3], k[4], k[5], k[6]
+    upx, upy, cx, cy, ex, ey, kx = k[7], k[8], k[9], k[10], k[11], k[12], k[13]
     m = 1.0 + mu_load * (fz - fz0) * inv_fz0
     if m < 0.1:
         m = 0.1
@@ -204,7 +231,7 @@ def _forces_scalar(kappa: float, alpha: float, fz: float, k: tuple) -> tuple[flo
         gy = math.sin(cy * math.atan(uy - ey * (uy - math.atan(uy)))) / (cy * uy)
     else:
         gy = 1.0
-    return kappa * kx * fz * gx, -alpha * kyu * fz * gy
+    return kappa * kx * fz * gx, -alpha * kyu * fz * gy, True
 
 
 def tyre_forces(kappa, alpha, fz, mf: MagicFormula) -> tuple[np.ndarray, np.ndarray]:
@@ -212,49 +239,44 @@ def tyre_forces(kappa, alpha, fz, mf: MagicFormula) -> tuple[np.ndarray, np.ndar
 
     kappa: longitudinal slip (–); alpha: slip angle (rad, ISO 8855: positive when the wheel moves
     to the left of its heading; F_y then points right, F_y < 0); fz: vertical load (N, ≤ 0 gives
-    zero force). Arrays broadcast; up to 8 wheels take a pure-Python kernel (~µs), larger arrays a
-    numpy one (same formulas). Non-finite inputs raise ValueError.
+    zero force). Arrays broadcast; each wheel goes through the kernel :func:`mf_forces`.
+    Non-finite inputs raise ValueError.
     """
     if not isinstance(mf, MagicFormula):
         raise TypeError(f"mf must be a MagicFormula, got {type(mf).__name__}")
-    k = np.asarray(kappa, dtype=float)
-    a = np.asarray(alpha, dtype=float)
-    f = np.asarray(fz, dtype=float)
-    if k.shape == a.shape == f.shape and k.size <= _SMALL:
-        kc = mf._k
-        if k.ndim == 0:
-            fx, fy = _forces_scalar(float(k), float(a), float(f), kc)
-            return np.array(fx), np.array(fy)
-        out = [
-            _forces_scalar(x, y, w, kc)
-            for x, y, w in zip(k.ravel().tolist(), a.ravel().tolist(), f.ravel().tolist(), strict=True)
-        ]
-        fx = np.array([o[0] for o in out]).reshape(k.shape)
-        fy = np.array([o[1] for o in out]).reshape(k.shape)
-        return fx, fy
-    return _forces_numpy(k, a, f, mf)
-
-
-def _forces_numpy(k: np.ndarray, a: np.ndarray, f: np.ndarray, mf: MagicFormula):
-    k, a, f = np.broadcast_arrays(k, a, f)
-    for name, v in (("kappa", k), ("alpha", a), ("fz", f)):
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"tyre_forces: {name} has non-finite values")
-    fzp = np.maximum(f, 0.0)
-    m = _mu_factor(fzp, mf)
-    kyu = _ky_per_load(fzp, mf)
-    kn = k * (mf.k_x / (mf.c_x * mf.mu_x * mf._u_peak_x)) / m
-    an = a * kyu / (mf.c_y * mf.mu_y * mf._u_peak_y) / m
-    rho = np.hypot(kn, an)
-
-    def ratio(u, c, e):  # sin(C·atan(φ(u)))/(C·u), → 1 as u → 0
-        safe = np.where(u > 1e-9, u, 1.0)
-        g = np.sin(c * np.arctan(safe - e * (safe - np.arctan(safe)))) / (c * safe)
-        return np.where(u > 1e-9, g, 1.0)
-
-    fx = k * mf.k_x * fzp * ratio(rho * mf._u_peak_x, mf.c_x, mf.e_x)
-    fy = -a * kyu * fzp * ratio(rho * mf._u_peak_y, mf.c_y, mf.e_y)
+    k = mf.constants
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (kappa, alpha, fz)))
+    fx, fy = np.empty(arrays[0].shape), np.empty(arrays[0].shape)
+    for j, (a, b, c) in enumerate(zip(*(v.ravel().tolist() for v in arrays), strict=True)):
+        x, y, ok = mf_forces(a, b, c, k)
+        if not ok:
+            raise ValueError(f"tyre_forces: non-finite input kappa={a!r}, alpha={b!r}, fz={c!r}")
+        fx.flat[j], fy.flat[j] = x, y
     return fx, fy
+
+
+@kernel
+def regularised(vx, v_low):
+    """Slip denominator V(v_x) of one wheel, m/s (see :func:`regularised_speed`)."""
+    a = abs(vx)
+    if a >= v_low:
+        return a
+    return (vx * vx + v_low * v_low) / (2.0 * v_low)
+
+
+@kernel
+def slip_rates(kappa_t, alpha_t, vx, vy, omega, radius, k):
+    """(dκ'/dt, dα'/dt) of one wheel, 1/s (see :func:`transient_slip_rates`); ``k`` as in
+    :func:`mf_forces`."""
+    d = regularised(vx, k[16])
+    return (omega * radius - vx - d * kappa_t) / k[14], (vy - d * alpha_t) / k[15]
+
+
+@kernel
+def rolling_moment(fz, omega, radius, k):
+    """Rolling resistance moment of one wheel, N·m (see :func:`rolling_resistance_moment`)."""
+    fzp = 0.0 if fz < 0.0 else fz
+    return k[17] * fzp * radius * math.tanh(omega * radius / k[16])
 
 
 def regularised_speed(vx, v_low: float = 0.5) -> np.ndarray:
@@ -265,9 +287,7 @@ def regularised_speed(vx, v_low: float = 0.5) -> np.ndarray:
     """
     if not v_low > 0.0:
         raise ValueError(f"v_low must be > 0, got {v_low!r}")
-    vx = np.asarray(vx, dtype=float)
-    ax = np.abs(vx)
-    return np.where(ax >= v_low, ax, (vx * vx + v_low * v_low) / (2.0 * v_low))
+    return elementwise(regularised, 1, vx, v_low)
 
 
 def _slip_scalar(vx: float, vy: float, w: float, r: float, v_low: float) -> tuple[float, float]:
@@ -327,13 +347,17 @@ def transient_slip_rates(
     ``σ_κ·dκ'/dt = ω·R − v_x − V·κ'`` and ``σ_α·dα'/dt = v_y − V·α'`` with
     ``V = regularised_speed(v_x, mf.v_low)``; the steady state is :func:`slip`'s κ and tan α.
     """
-    vx = np.asarray(vx_wheel, dtype=float)
-    d = regularised_speed(vx, mf.v_low)
-    dk = (
-        np.asarray(omega, dtype=float) * np.asarray(radius, dtype=float) - vx - d * kappa_t
-    ) / mf.sigma_kappa
-    da = (np.asarray(vy_wheel, dtype=float) - d * alpha_t) / mf.sigma_alpha
-    return dk, da
+    k = mf.constants
+    return elementwise(
+        lambda a, b, c, d, e, f: slip_rates(a, b, c, d, e, f, k),
+        2,
+        kappa_t,
+        alpha_t,
+        vx_wheel,
+        vy_wheel,
+        omega,
+        radius,
+    )
 
 
 def rolling_resistance_moment(fz, omega, radius, mf: MagicFormula) -> np.ndarray:
@@ -342,6 +366,5 @@ def rolling_resistance_moment(fz, omega, radius, mf: MagicFormula) -> np.ndarray
     Subtract it from the drive torque in the wheel's spin equation; tanh regularises the sign of
     ω at standstill.
     """
-    fzp = np.maximum(np.asarray(fz, dtype=float), 0.0)
-    r = np.asarray(radius, dtype=float)
-    return mf.rolling_resistance * fzp * r * np.tanh(np.asarray(omega, dtype=float) * r / mf.v_low)
+    k = mf.constants
+    return elementwise(lambda a, b, c: rolling_moment(a, b, c, k), 1, fz, omega, radius)

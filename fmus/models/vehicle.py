@@ -26,19 +26,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import NamedTuple
 
 import numpy as np
 
-from .road import RoadProfile, RoadSpec, road_from_parameters, road_to_parameters
+from .jit import kernel
+from .road import RoadProfile, RoadSpec, corner_road, road_from_parameters, road_to_parameters
 from .scenario import Scenario, scenario_from_parameters, scenario_to_parameters
-from .tyre import MagicFormula, rolling_resistance_moment, transient_slip_rates, tyre_forces
+from .tyre import MagicFormula, mf_forces, rolling_moment, slip_rates
 from .vertical import (
     COORDINATES,
     CORNERS,
     STATES,
     VerticalParams,
-    contact_force,
-    corner_heights,
+    contact_1,
+    corner_height,
     static_loads,
     vertical_matrices,
 )
@@ -53,6 +55,8 @@ __all__ = [
     "STATE_NAMES",
     "rcf",
     "no_uef",
+    "LinearUef",
+    "OUTPUT_NAMES",
     "MAX_BODY_ANGLE",
     "MAX_SUSPENSION_DEFLECTION",
 ]
@@ -69,6 +73,7 @@ _Q, _V = slice(0, 11), slice(11, 22)
 _VZS, _VZR = slice(11, 15), slice(15, 19)
 _VZC, _DTH, _DPH = 19, 20, 21
 _OM, _KAP, _ALP = slice(22, 26), slice(26, 30), slice(30, 34)
+_OM0, _KAP0, _ALP0 = 22, 26, 30
 _VX, _VY, _R, _S, _PSI, _X, _Y = 34, 35, 36, 37, 38, 39, 40
 _N = 41
 _SCALARS = slice(34, 41)
@@ -95,6 +100,29 @@ def no_uef(t: float, ecc: np.ndarray) -> np.ndarray:
     return np.zeros(4)
 
 
+class LinearUef(NamedTuple):
+    """The UEF law of the interface-Jacobian coupling over a step, ``f0 + k (ecc - ecc0)`` on the
+    four stators (N): f0 (N) and ecc0 (m) at the step's start, k (N/m) the UEF stiffness. Passed
+    to :meth:`Vehicle.advance` it is evaluated inside the compiled integrator."""
+
+    f0: np.ndarray
+    k: np.ndarray
+    ecc0: np.ndarray
+
+    def __call__(self, t: float, ecc: np.ndarray) -> np.ndarray:
+        return self.f0 + self.k * (ecc - self.ecc0)
+
+
+@kernel
+def _rcf(phi, phi_dd, a_y, z_c, g, track_sum, h_rc, h_c, i_x, m_c):
+    r_max = g * track_sum / 4.0
+    overturn = abs(g * h_rc * phi + (h_c + z_c) * a_y + i_x / m_c * phi_dd)
+    den = 0.5 * (r_max - overturn) / r_max + 0.5
+    if den < 1e-6:  # finite even far past rollover
+        den = 1e-6
+    return 1.0 / den - 1.0
+
+
 def rcf(phi, phi_dd, a_y, z_c, p: VerticalParams):
     """Rollover critical factor (paper eqs. 26-27 as reconstructed in docs/model.md).
 
@@ -103,10 +131,281 @@ def rcf(phi, phi_dd, a_y, z_c, p: VerticalParams):
     value at rest ``R_max = g (T_f + T_r)/4``: ``RCF = 1/(0.5 R/R_max + 0.5) - 1``. 0 at rest, 1 when
     the inner wheels lift (R = 0), larger is closer to rollover. Units: rad, rad/s^2, m/s^2, m.
     """
-    r_max = p.g * (p.T_f + p.T_r) / 4.0
-    overturn = abs(p.g * p.h_rc * phi + (p.h_c + z_c) * a_y + p.I_x / p.m_c * phi_dd)
-    den = max(0.5 * (r_max - overturn) / r_max + 0.5, 1e-6)  # finite even far past rollover
-    return 1.0 / den - 1.0
+    return _rcf(
+        float(phi), float(phi_dd), float(a_y), float(z_c), p.g, p.T_f + p.T_r, p.h_rc, p.h_c, p.I_x, p.m_c
+    )
+
+
+# -- the compiled right-hand side -------------------------------------------------------------------
+# Scalars of the kernels, one float vector (index names below); per-corner rows in a (6, 4) matrix.
+(_C_R, _C_IW, _C_DRAG, _C_M, _C_MC, _C_IZ, _C_HRC, _C_HPC, _C_CX, _C_CY, _C_IY, _C_IX, _C_DTH, _C_DPH,
+ _C_XA, _C_XB, _C_YA, _C_YB, _C_GAP, _C_KC, _C_CC, _C_INVH, _C_LAST, _C_LENGTH, _C_WB, _C_G, _C_TRACKS,
+ _C_HC, _N_C) = range(29)  # fmt: skip
+_M_F0, _M_KT, _M_XI, _M_YI, _M_LTH, _M_LPH = range(6)
+# diagnostics of one right-hand side (``store``): offsets in the diag vector
+_D_ZG, _D_FT, _D_FZ, _D_FX, _D_FY, _D_ACC = 0, 4, 8, 12, 16, 20
+_D_AXCG, _D_AYCG, _D_AX, _D_AY, _D_FG, _D_FSR, _D_DELTA, _N_D = 31, 32, 33, 34, 35, 38, 42, 43
+# status codes of the kernels (the Python callers raise the errors)
+_OK, _BEYOND_ROAD, _DIVERGED, _TYRE_INPUT, _NOT_FINITE = 0, 1, 2, 3, 4
+
+#: The flat output vector of :meth:`Vehicle.outputs_into`, in the FMU's variable names.
+_CORNER_OUTPUTS = ("ecc", "omega", "susp_defl", "tire_load", "contact", "zs", "vzs", "zr", "vzr", "zg")
+_SCALAR_OUTPUTS = (
+    "v_ref", "vx", "vy", "az", "ax", "ay", "roll", "pitch", "roll_rate", "pitch_rate", "yaw_rate",
+    "sideslip", "rcf", "zc", "vzc", "steer", "distance",
+)  # fmt: skip
+OUTPUT_NAMES = tuple(f"{b}_{c}" for b in _CORNER_OUTPUTS for c in CORNERS) + _SCALAR_OUTPUTS
+_O_SCALAR = 4 * len(_CORNER_OUTPUTS)
+_O_VREF = _O_SCALAR
+
+
+@kernel
+def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, store):
+    """dx/dt of the 18-DOF vehicle into ``d`` (41,) at state ``x`` with the inputs held: torque
+    (N m), f_act (N), the UEF on the stators f_uef (N), the front-wheel steer delta (rad).
+
+    cv, cm: the scalars and per-corner rows of :class:`Vehicle` (``_C_*``, ``_M_*``); tk: the
+    tyre's :attr:`MagicFormula.constants`; aqv, bf: the vertical accelerations per state and per
+    force; road: the road's Hermite table; u: (15,) work vector; ``store`` fills ``diag``
+    (``_D_*``). Returns a status code (``_OK``, ``_BEYOND_ROAD``, ``_DIVERGED``, ``_TYRE_INPUT``).
+    """
+    vx, vy, r, s, psi = x[_VX], x[_VY], x[_R], x[_S], x[_PSI]
+    th, ph, dth, dph = x[_TH], x[_PH], x[_DTH], x[_DPH]
+    if not s <= cv[_C_LENGTH]:
+        diag[_D_ZG] = s  # for the message
+        return _DIVERGED if math.isnan(s) else _BEYOND_ROAD
+    zg = diag[_D_ZG : _D_ZG + 4]
+    dzg = diag[_D_FT : _D_FT + 4]  # slopes are not needed: scratch, overwritten below
+    corner_road(road, cv[_C_INVH], int(cv[_C_LAST]), s, cv[_C_WB], zg, dzg)
+
+    # vertical forces: UEF (with the master's coupling law), contact, unilateral tyre
+    gap = cv[_C_GAP]
+    for i in range(4):
+        f = f_uef[i]
+        fc, engaged = contact_1(x[i] - x[4 + i], x[11 + i] - x[15 + i], gap, cv[_C_KC], cv[_C_CC])
+        if engaged:
+            f = f + fc
+        u[4 + i] = f
+        ft = cm[_M_KT, i] * (zg[i] - x[4 + i])
+        if ft < -cm[_M_F0, i]:
+            ft = -cm[_M_F0, i]
+        u[8 + i] = ft
+        u[i] = f_act[i]
+
+    # tyres in the wheel frames, forces in the vehicle frame
+    if delta != 0.0:
+        c_f, s_f = math.cos(delta), math.sin(delta)
+    else:
+        c_f, s_f = 1.0, 0.0
+    f_x_sum = f_yf = f_yr = 0.0
+    fxl0 = fxl1 = fxl2 = fxl3 = 0.0
+    radius, iw = cv[_C_R], cv[_C_IW]
+    for i in range(4):
+        vxw = vx - r * cm[_M_YI, i]  # hub velocity in the vehicle frame
+        vyw = vy + r * cm[_M_XI, i]
+        c, sn = (c_f, s_f) if i < 2 else (1.0, 0.0)
+        if delta != 0.0:  # into the wheel frame
+            vxw, vyw = c * vxw + sn * vyw, c * vyw - sn * vxw
+        kap, alp, om = x[_KAP0 + i], x[_ALP0 + i], x[_OM0 + i]
+        dk, da = slip_rates(kap, alp, vxw, vyw, om, radius, tk)
+        fz = cm[_M_F0, i] + u[8 + i]
+        fx, fy, ok = mf_forces(kap, alp, fz, tk)
+        if not ok:
+            return _TYRE_INPUT
+        if delta != 0.0:  # forces back into the vehicle frame
+            fxb, fyb = c * fx - sn * fy, sn * fx + c * fy
+        else:
+            fxb, fyb = fx, fy
+        if i == 0:
+            fxl0 = fxb
+        elif i == 1:
+            fxl1 = fxb
+        elif i == 2:
+            fxl2 = fxb
+        else:
+            fxl3 = fxb
+        if i < 2:
+            f_yf += fyb
+        else:
+            f_yr += fyb
+        m_rr = rolling_moment(fz, om, radius, tk)
+        d[_OM0 + i] = (torque[i] - fx * radius - m_rr) / iw
+        d[_KAP0 + i] = dk
+        d[_ALP0 + i] = da
+        if store:
+            diag[_D_FZ + i] = fz
+            diag[_D_FX + i] = fx
+            diag[_D_FY + i] = fy
+    f_x_sum = fxl0 + fxl1 + fxl2 + fxl3
+    mz = cv[_C_XA] * f_yf + cv[_C_XB] * f_yr - cv[_C_YA] * (fxl0 - fxl1) - cv[_C_YB] * (fxl2 - fxl3)
+    f_air = cv[_C_DRAG] * vx * abs(vx)
+
+    # vertical accelerations (without the a_x, a_y terms)
+    u[12], u[13], u[14] = f_x_sum, f_yf, f_yr
+    for i in range(11):
+        a = 0.0
+        for j in range(22):
+            a += aqv[i, j] * x[j]
+        b = 0.0
+        for j in range(15):
+            b += bf[i, j] * u[j]
+        d[11 + i] = a + b
+
+    # planar motion with the pitch/roll coupling solved in closed form
+    m, mc, h_rc, h_pc = cv[_C_M], cv[_C_MC], cv[_C_HRC], cv[_C_HPC]
+    cx, cy = cv[_C_CX], cv[_C_CY]
+    dr = mz / cv[_C_IZ]
+    fx_star = f_x_sum - f_air - mc * (2.0 * r * h_rc * dph + dr * h_rc * ph - r * r * h_pc * th)
+    f_y_sum = f_yf + f_yr
+    fy_star = f_y_sum - mc * (2.0 * r * h_pc * dth + dr * h_pc * th + r * r * h_rc * ph)
+    thdd = (cv[_C_IY] * d[11 + _TH] + cx * fx_star / m) / cv[_C_DTH]
+    phdd = (cv[_C_IX] * d[11 + _PH] + cy * fy_star / m) / cv[_C_DPH]
+    a_x = (fx_star + cx * thdd) / m
+    a_y = (fy_star + cy * phdd) / m
+    d[11 + _TH] = thdd
+    d[11 + _PH] = phdd
+    for i in range(11):
+        d[i] = x[11 + i]
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    d[_VX] = a_x + r * vy
+    d[_VY] = a_y - r * vx
+    d[_R] = dr
+    d[_S] = vx
+    d[_PSI] = r
+    d[_X] = vx * cpsi - vy * spsi
+    d[_Y] = vx * spsi + vy * cpsi
+    if store:
+        for i in range(4):
+            diag[_D_FT + i] = u[8 + i]
+            diag[_D_FSR + i] = u[4 + i]
+        for i in range(11):
+            diag[_D_ACC + i] = d[11 + i]
+        diag[_D_AXCG] = (f_x_sum - f_air) / m
+        diag[_D_AYCG] = f_y_sum / m
+        diag[_D_AX] = a_x
+        diag[_D_AY] = a_y
+        diag[_D_FG] = f_x_sum
+        diag[_D_FG + 1] = f_yf
+        diag[_D_FG + 2] = f_yr
+        diag[_D_DELTA] = delta
+    return _OK
+
+
+@kernel
+def _stage(x, c, k, out):
+    """``out = x + c k``: the state of an RK4 stage."""
+    for i in range(x.shape[0]):
+        out[i] = x[i] + c * k[i]
+
+
+@kernel
+def _rk4_update(x, dt, k1, k2, k3, k4):
+    """``x += dt/6 (k1 + 2 (k2 + k3) + k4)`` in place: the RK4 step."""
+    c = dt / 6.0
+    for i in range(x.shape[0]):
+        x[i] = x[i] + c * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+
+
+@kernel
+def _linear_uef(x, f0, k, ecc0, out):
+    """The interface-Jacobian UEF law ``f0 + k (ecc - ecc0)`` at state ``x`` into ``out`` (N)."""
+    for i in range(4):
+        out[i] = f0[i] + k[i] * ((x[i] - x[4 + i]) - ecc0[i])
+
+
+@kernel
+def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, aqv, bf, road, work, seen, diag):
+    """``n`` RK4 sub-steps of ``dt`` (s) of :func:`_rhs` from ``x`` (in place), the UEF from
+    :func:`_linear_uef` at every stage (f0 N, ku N/m, ecc0 m); ``steer`` (3n,) the steer at the
+    start, middle and end of each sub-step (rad). ``work`` (6, 41) scratch; ``seen`` (4,) set to 1
+    where ``|ecc| >= gap`` after a sub-step. Returns a status code of :func:`_rhs`, or
+    ``_NOT_FINITE`` if the state became non-finite."""
+    k1, k2, k3, k4, xs = (
+        work[0:_N],
+        work[_N : 2 * _N],
+        work[2 * _N : 3 * _N],
+        work[3 * _N : 4 * _N],
+        work[4 * _N : 5 * _N],
+    )
+    u, fu = work[5 * _N : 5 * _N + 15], work[5 * _N + 15 : 5 * _N + 19]
+    gap = cv[_C_GAP]
+    for j in range(n):
+        half = 0.5 * dt
+        _linear_uef(x, f0, ku, ecc0, fu)
+        st = _rhs(x, torque, f_act, fu, steer[3 * j], cv, cm, tk, aqv, bf, road, k1, u, diag, False)
+        if st != _OK:
+            return st
+        _stage(x, half, k1, xs)
+        _linear_uef(xs, f0, ku, ecc0, fu)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, aqv, bf, road, k2, u, diag, False)
+        if st != _OK:
+            return st
+        _stage(x, half, k2, xs)
+        _linear_uef(xs, f0, ku, ecc0, fu)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, aqv, bf, road, k3, u, diag, False)
+        if st != _OK:
+            return st
+        _stage(x, dt, k3, xs)
+        _linear_uef(xs, f0, ku, ecc0, fu)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 2], cv, cm, tk, aqv, bf, road, k4, u, diag, False)
+        if st != _OK:
+            return st
+        _rk4_update(x, dt, k1, k2, k3, k4)
+        for i in range(4):
+            if abs(x[i] - x[4 + i]) >= gap:
+                seen[i] = 1.0
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return _NOT_FINITE
+    return _OK
+
+
+@kernel
+def _outputs(x, f_act, f_uef, delta, seen, cv, cm, tk, aqv, bf, road, work, diag, out):
+    """Every output of :data:`OUTPUT_NAMES` but ``v_ref`` into ``out`` (SI units), from the state,
+    f_act (N) and the UEF (N) (only ``az`` and ``rcf`` depend on them). Returns a status code."""
+    d, u, torque = work[0:_N], work[5 * _N : 5 * _N + 15], work[5 * _N + 15 : 5 * _N + 19]
+    for i in range(4):
+        torque[i] = 0.0
+    st = _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, True)
+    if st != _OK:
+        return st
+    gap = cv[_C_GAP]
+    for i in range(4):
+        ecc = x[i] - x[4 + i]
+        zb = corner_height(x[_ZC], x[_TH], x[_PH], cm[_M_LTH, i], cm[_M_LPH, i])
+        out[i] = ecc
+        out[4 + i] = x[_OM0 + i]
+        out[8 + i] = zb - x[i]
+        out[12 + i] = diag[_D_FT + i]
+        out[16 + i] = 1.0 if seen[i] != 0.0 or abs(ecc) >= gap else 0.0
+        out[20 + i] = x[i]
+        out[24 + i] = x[11 + i]
+        out[28 + i] = x[4 + i]
+        out[32 + i] = x[15 + i]
+        out[36 + i] = diag[_D_ZG + i]
+    o = _O_SCALAR
+    vx, vy = x[_VX], x[_VY]
+    out[o + 1] = vx
+    out[o + 2] = vy
+    out[o + 3] = diag[_D_ACC + _ZC]
+    out[o + 4] = diag[_D_AXCG]
+    out[o + 5] = diag[_D_AYCG]
+    out[o + 6] = x[_PH]
+    out[o + 7] = x[_TH]
+    out[o + 8] = x[_DPH]
+    out[o + 9] = x[_DTH]
+    out[o + 10] = x[_R]
+    out[o + 11] = math.atan2(vy, abs(vx))
+    out[o + 12] = _rcf(
+        x[_PH], diag[_D_ACC + _PH], diag[_D_AYCG], x[_ZC], cv[_C_G], cv[_C_TRACKS], cv[_C_HRC], cv[_C_HC],
+        cv[_C_IX], cv[_C_MC],
+    )  # fmt: skip
+    out[o + 13] = x[_ZC]
+    out[o + 14] = x[_VZC]
+    out[o + 15] = delta
+    out[o + 16] = x[_S]
+    return _OK
 
 
 def _positive(name, value):
@@ -272,14 +571,33 @@ class Vehicle:
         i_th, i_ph = 9, 10
         if np.count_nonzero(ba) != 2 or ba[i_th, 1] != 0 or ba[i_ph, 0] != 0:
             raise AssertionError("a_x, a_y must act on pitch and roll only")
-        self._cx, self._cy = float(ba[i_th, 0]), float(ba[i_ph, 1])  # -m_c h_pc, +m_c h_rc
-        self._Iy, self._Ix = v.I_y, v.I_x
-        self._den_th = v.I_y - self._cx**2 / self._m
-        self._den_ph = v.I_x - self._cy**2 / self._m
-        self._u = np.zeros(15)  # forcing [f_act, f_stator_rotor, f_tyre, F_X, F_yf, F_yr]
-        self._cos = np.ones(4)  # cos and sin of the wheel steer angles (rear stay 1, 0)
-        self._sin = np.zeros(4)
-        self._diag: dict = {}
+        cx, cy = float(ba[i_th, 0]), float(ba[i_ph, 1])  # -m_c h_pc, +m_c h_rc
+        xa, xb, ya, yb = self._axle_geometry
+        road = self.road
+        cv = np.zeros(_N_C)
+        for index, value in (
+            (_C_R, self._R), (_C_IW, self._Iw), (_C_DRAG, self._half_rho_cda), (_C_M, self._m),
+            (_C_MC, v.m_c), (_C_IZ, v.I_z), (_C_HRC, v.h_rc), (_C_HPC, v.h_pc), (_C_CX, cx),
+            (_C_CY, cy), (_C_IY, v.I_y), (_C_IX, v.I_x), (_C_DTH, v.I_y - cx**2 / self._m),
+            (_C_DPH, v.I_x - cy**2 / self._m), (_C_XA, xa), (_C_XB, xb), (_C_YA, ya), (_C_YB, yb),
+            (_C_GAP, p.gap), (_C_KC, p.contact_stiffness), (_C_CC, p.contact_damping),
+            (_C_INVH, road._inv_h), (_C_LAST, road.last_interval), (_C_LENGTH, road.length),
+            (_C_WB, self._wheelbase), (_C_G, v.g), (_C_TRACKS, v.T_f + v.T_r), (_C_HC, v.h_c),
+        ):  # fmt: skip
+            cv[index] = value
+        self._cv = cv
+        self._cm = np.ascontiguousarray(
+            np.stack([self._f0, v.k_t, self._xi, self._yi, v.lever_theta, v.lever_phi]), dtype=float
+        )
+        self._aqv = np.ascontiguousarray(self._aqv)
+        self._bf = np.ascontiguousarray(self._bf)
+        self._tk = np.array(self._mf.constants)
+        self._work = np.zeros(6 * _N)
+        self._diag_vec = np.zeros(_N_D)
+        self._u = np.zeros(15)
+        self._zeros = np.zeros(4)
+        self._seen = np.zeros(4)
+        self._stored = False
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------
@@ -325,104 +643,37 @@ class Vehicle:
     def _steer(self, t: float) -> float:
         return float(self.scenario.steer(t)) if self._steered else 0.0
 
+    def _kernel_error(self, status: int, t: float, h: float | None = None) -> Exception:
+        """The exception of a kernel's status code (the messages the model has always given)."""
+        if status == _BEYOND_ROAD:
+            s = float(self._diag_vec[_D_ZG])
+            return ValueError(f"s_front = {s!r} m is beyond the road length {self.road.length!r} m")
+        if status == _DIVERGED:
+            return FloatingPointError("the travelled distance became non-finite (the state diverged)")
+        if status == _TYRE_INPUT:
+            return ValueError("tyre_forces: non-finite input (the vehicle state diverged)")
+        if h is not None:
+            return FloatingPointError(f"vehicle state became non-finite in [{t!r}, {t + h!r}] s")
+        return FloatingPointError(f"vehicle kernel failed with status {status}")
+
     def derivatives(self, t, x, torque, f_act, uef, delta=None, store: bool = False) -> np.ndarray:
         """dx/dt at (t, x) with inputs held: torque (N m), f_act (N), uef(t, ecc) -> N on the stator.
 
         ``delta`` (rad) overrides the scenario's steer. With ``store`` the intermediate signals are
-        kept for :meth:`outputs`.
+        kept for :meth:`diagnostics`.
         """
-        vp = self._vp
-        sc = x[_SCALARS].tolist()
-        vx, vy, r, s, psi = sc[0], sc[1], sc[2], sc[3], sc[4]
-        th, ph, dth, dph = float(x[_TH]), float(x[_PH]), float(x[_DTH]), float(x[_DPH])
+        x = np.ascontiguousarray(x, dtype=float)
         if delta is None:
             delta = self._steer(t)
-        zs, zr = x[_ZS], x[_ZR]
-        zg, _ = self.road.corner_heights(s, self._wheelbase)
-
-        # vertical forces: UEF (with the master's coupling law), contact, unilateral tyre
-        ecc = zs - zr
-        f_sr = np.asarray(uef(t, ecc), dtype=float)
-        gap = self.params.gap
-        el = ecc.tolist()  # scalar test: cheaper than two numpy reductions on 4 values
-        if max(el) > gap or min(el) < -gap:
-            fc, _ = contact_force(
-                ecc, x[_VZS] - x[_VZR], gap, self.params.contact_stiffness, self.params.contact_damping
-            )
-            f_sr = f_sr + fc
-        f_t = np.maximum(vp.k_t * (zg - zr), -self._f0)
-        fz = self._f0 + f_t
-
-        # tyres in the wheel frames, forces in the vehicle frame
-        vxw = vx - r * self._yi  # hub velocities in the vehicle frame
-        vyw = vy + r * self._xi
-        if delta != 0.0:  # front wheels: into the wheel frame
-            cos, sin = self._cos, self._sin
-            cos[0] = cos[1] = math.cos(delta)
-            sin[0] = sin[1] = math.sin(delta)
-            vxw, vyw = cos * vxw + sin * vyw, cos * vyw - sin * vxw
-        kap, alp, om = x[_KAP], x[_ALP], x[_OM]
-        dkap, dalp = transient_slip_rates(kap, alp, vxw, vyw, om, self._R, self._mf)
-        fx, fy = tyre_forces(kap, alp, fz, self._mf)
-        if delta != 0.0:  # forces back into the vehicle frame
-            fxb, fyb = cos * fx - sin * fy, sin * fx + cos * fy
-        else:
-            fxb, fyb = fx, fy
-        fxl, fyl = fxb.tolist(), fyb.tolist()
-        f_x_sum = fxl[0] + fxl[1] + fxl[2] + fxl[3]
-        f_yf = fyl[0] + fyl[1]
-        f_yr = fyl[2] + fyl[3]
-        xa, xb, ya, yb = self._axle_geometry
-        mz = xa * f_yf + xb * f_yr - ya * (fxl[0] - fxl[1]) - yb * (fxl[2] - fxl[3])
-        f_air = self._half_rho_cda * vx * abs(vx)
-        m_rr = rolling_resistance_moment(fz, om, self._R, self._mf)
-        dom = (torque - fx * self._R - m_rr) / self._Iw
-
-        # vertical accelerations (without the a_x, a_y terms)
-        u = self._u
-        u[0:4] = f_act
-        u[4:8] = f_sr
-        u[8:12] = f_t
-        u[12], u[13], u[14] = f_x_sum, f_yf, f_yr
-        acc = self._aqv @ x[0:22] + self._bf @ u
-
-        # planar motion with the pitch/roll coupling solved in closed form
-        m, mc = self._m, vp.m_c
-        dr = mz / vp.I_z
-        fx_star = f_x_sum - f_air - mc * (2.0 * r * vp.h_rc * dph + dr * vp.h_rc * ph - r * r * vp.h_pc * th)
-        f_y_sum = f_yf + f_yr
-        fy_star = f_y_sum - mc * (2.0 * r * vp.h_pc * dth + dr * vp.h_pc * th + r * r * vp.h_rc * ph)
-        thdd = (self._Iy * acc[_TH] + self._cx * fx_star / m) / self._den_th
-        phdd = (self._Ix * acc[_PH] + self._cy * fy_star / m) / self._den_ph
-        a_x = (fx_star + self._cx * thdd) / m
-        a_y = (fy_star + self._cy * phdd) / m
-        acc[_TH] = thdd
-        acc[_PH] = phdd
-
+        f_uef = np.ascontiguousarray(uef(t, x[_ZS] - x[_ZR]), dtype=float).reshape(4)
         d = np.empty(_N)
-        d[_Q] = x[_V]
-        d[_V] = acc
-        d[_OM] = dom
-        d[_KAP] = dkap
-        d[_ALP] = dalp
-        cpsi, spsi = math.cos(psi), math.sin(psi)
-        d[_SCALARS] = (a_x + r * vy, a_y - r * vx, dr, vx, r, vx * cpsi - vy * spsi, vx * spsi + vy * cpsi)
-        if store:
-            self._diag = dict(
-                zg=zg,
-                f_t=f_t,
-                fz=fz,
-                fx=fx,
-                fy=fy,
-                acc=acc.copy(),
-                ax_cg=(f_x_sum - f_air) / m,
-                ay_cg=f_y_sum / m,
-                a_x=a_x,
-                a_y=a_y,
-                f_ground=(f_x_sum, f_yf, f_yr),
-                f_stator_rotor=f_sr,
-                delta=delta,
-            )
+        status = _rhs(
+            x, _vector4(torque), _vector4(f_act), f_uef, float(delta), self._cv, self._cm, self._tk,
+            self._aqv, self._bf, self.road.table, d, self._u, self._diag_vec, bool(store),
+        )  # fmt: skip
+        if status != _OK:
+            raise self._kernel_error(status, t)
+        self._stored = self._stored or bool(store)
         return d
 
     def diagnostics(self) -> dict:
@@ -431,49 +682,99 @@ class Vehicle:
         vertical accelerations ``acc`` (layout order), ``ax_cg``, ``ay_cg``, the frame
         accelerations ``a_x``, ``a_y``, ``f_ground`` = (F_X, F_yf, F_yr), the stator-rotor force
         ``f_stator_rotor`` (UEF + contact) and the steer ``delta`` (SI units)."""
-        return dict(self._diag)
+        if not self._stored:
+            return {}
+        g = self._diag_vec.copy()
+        return dict(
+            zg=g[_D_ZG : _D_ZG + 4],
+            f_t=g[_D_FT : _D_FT + 4],
+            fz=g[_D_FZ : _D_FZ + 4],
+            fx=g[_D_FX : _D_FX + 4],
+            fy=g[_D_FY : _D_FY + 4],
+            acc=g[_D_ACC : _D_ACC + 11],
+            ax_cg=float(g[_D_AXCG]),
+            ay_cg=float(g[_D_AYCG]),
+            a_x=float(g[_D_AX]),
+            a_y=float(g[_D_AY]),
+            f_ground=tuple(g[_D_FG : _D_FG + 3].tolist()),
+            f_stator_rotor=g[_D_FSR : _D_FSR + 4],
+            delta=float(g[_D_DELTA]),
+        )
 
     # -- integration ----------------------------------------------------------------------------
     def advance(self, t: float, h: float, torque, f_act, uef=None):
         """Integrate over [t, t + h] with the inputs held: torque[4] (N m), f_act[4] (N).
 
-        ``uef(t, ecc[4]) -> force on the stator[4]`` (N) is evaluated at every RK4 stage
-        (default: none). The step is split into ``ceil(h / h_max)`` equal RK4 sub-steps, so any
+        ``uef`` gives the force on the four stators (N): None (no UEF), a :class:`LinearUef`
+        (evaluated inside the compiled integrator) or any callable ``uef(t, ecc[4])``, evaluated
+        at every RK4 stage. The step is split into ``ceil(h / h_max)`` equal RK4 sub-steps, so any
         h works and the result does not depend on how [0, T] is cut into macro steps beyond that.
         """
         if not (math.isfinite(h) and h > 0):
             raise ValueError(f"step must be positive and finite, got {h!r}")
         if abs(t - self.t) > 0.5 * self.params.h_max:
             raise ValueError(f"advance from t={t!r} s but the vehicle is at t={self.t!r} s")
-        uef = no_uef if uef is None else uef
         torque = np.array(torque, dtype=float).reshape(4)
         f_act = np.array(f_act, dtype=float).reshape(4)
         if not (np.all(np.isfinite(torque)) and np.all(np.isfinite(f_act))):
             raise ValueError("torque and f_act must be finite")
         n = max(1, math.ceil(h / self.params.h_max - 1e-9))
         dt = h / n
-        x = self.x
-        gap = self.params.gap
-        seen = np.zeros(4, dtype=bool)
-        f = self.derivatives
-        for k in range(n):
-            tk = t + k * dt
-            if self._steered:
-                d0, d1, d2 = self._steer(tk), self._steer(tk + 0.5 * dt), self._steer(tk + dt)
-            else:
-                d0 = d1 = d2 = 0.0
-            k1 = f(tk, x, torque, f_act, uef, d0)
-            k2 = f(tk + 0.5 * dt, x + (0.5 * dt) * k1, torque, f_act, uef, d1)
-            k3 = f(tk + 0.5 * dt, x + (0.5 * dt) * k2, torque, f_act, uef, d1)
-            k4 = f(tk + dt, x + dt * k3, torque, f_act, uef, d2)
-            x = x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-            seen |= np.abs(x[_ZS] - x[_ZR]) >= gap
-        if not np.all(np.isfinite(x)):
-            raise FloatingPointError(f"vehicle state became non-finite in [{t!r}, {t + h!r}] s")
+        steer = np.zeros(3 * n)
+        if self._steered:
+            times = []
+            for k in range(n):
+                tk = t + k * dt
+                times += [tk, tk + 0.5 * dt, tk + dt]
+            steer[:] = self.scenario.steer(np.array(times))
+        x = self.x.copy()
+        seen = np.zeros(4)
+        if uef is None or isinstance(uef, LinearUef):
+            law = LinearUef(self._zeros, self._zeros, self._zeros) if uef is None else uef
+            status = _advance(
+                x, n, dt, torque, f_act, _vector4(law.f0), _vector4(law.k), _vector4(law.ecc0), steer,
+                self._cv, self._cm, self._tk, self._aqv, self._bf, self.road.table, self._work, seen,
+                self._diag_vec,
+            )  # fmt: skip
+        else:
+            status = self._advance_callable(x, t, n, dt, torque, f_act, uef, steer, seen)
+        if status != _OK:
+            raise self._kernel_error(status, t, h)
         self._check_validity(x, t + h)
         self.x = x
         self.t = t + h
-        self._contact_seen = seen
+        self._contact_seen = seen != 0.0
+
+    def _advance_callable(self, x, t, n, dt, torque, f_act, uef, steer, seen) -> int:
+        """:func:`_advance` with the UEF from a Python callable at every stage (the reference's
+        exact coupling): the same kernels, the stage loop in Python."""
+        k1, k2, k3, k4, xs = (self._work[i * _N : (i + 1) * _N] for i in range(5))
+        u, gap, args = self._u, self.params.gap, (self._cv, self._cm, self._tk, self._aqv, self._bf)
+        table, diag = self.road.table, self._diag_vec
+        for j in range(n):
+            tk = t + j * dt
+            half = 0.5 * dt
+            for ki, (tau, c, src, dst) in enumerate(
+                (
+                    (tk, 0.0, x, k1),
+                    (tk + half, half, k1, k2),
+                    (tk + half, half, k2, k3),
+                    (tk + dt, dt, k3, k4),
+                )
+            ):
+                if ki == 0:
+                    state = x
+                else:
+                    _stage(x, c, src, xs)
+                    state = xs
+                f_uef = np.ascontiguousarray(uef(tau, state[_ZS] - state[_ZR]), dtype=float).reshape(4)
+                delta = steer[3 * j + (0 if ki == 0 else 1 if ki < 3 else 2)]
+                status = _rhs(state, torque, f_act, f_uef, delta, *args, table, dst, u, diag, False)
+                if status != _OK:
+                    return status
+            _rk4_update(x, dt, k1, k2, k3, k4)
+            seen[np.abs(x[_ZS] - x[_ZR]) >= gap] = 1.0
+        return _OK if np.all(np.isfinite(x)) else _NOT_FINITE
 
     def _check_validity(self, x: np.ndarray, t: float) -> None:
         """Refuse to go on where the model no longer holds rather than report garbage: body
@@ -485,8 +786,10 @@ class Vehicle:
                     f"vehicle left the model's range at t={t:.6g} s: {name} {value:.3g} rad "
                     f"(|{name}| ≤ {MAX_BODY_ANGLE} rad: small-angle body kinematics)"
                 )
-        sd = corner_heights(x[_ZC], x[_TH], x[_PH], self._vp) - x[_ZS]
-        i = int(np.argmax(np.abs(sd)))
+        zc, th, ph = float(x[_ZC]), float(x[_TH]), float(x[_PH])
+        lt, lp = self._cm[_M_LTH].tolist(), self._cm[_M_LPH].tolist()
+        sd = [corner_height(zc, th, ph, lt[i], lp[i]) - float(x[i]) for i in range(4)]
+        i = max(range(4), key=lambda j: abs(sd[j]))
         if abs(sd[i]) > MAX_SUSPENSION_DEFLECTION:
             raise FloatingPointError(
                 f"vehicle left the model's range at t={t:.6g} s: suspension deflection "
@@ -495,47 +798,44 @@ class Vehicle:
             )
 
     # -- outputs --------------------------------------------------------------------------------
+    def outputs_into(self, out: np.ndarray, f_act=None, uef=None) -> None:
+        """Every reported signal, in :data:`OUTPUT_NAMES` order (SI units), into ``out`` from the
+        current state and inputs (only ``az`` and ``rcf`` depend on the inputs: f_act[4] (N) and
+        ``uef`` as in :meth:`advance`, default none)."""
+        f_act = self._zeros if f_act is None else _vector4(f_act)
+        x = self.x
+        if uef is None:
+            f_uef = self._zeros
+        else:
+            f_uef = np.ascontiguousarray(uef(self.t, x[_ZS] - x[_ZR]), dtype=float).reshape(4)
+        status = _outputs(
+            x, f_act, f_uef, self._steer(self.t), self._contact_seen.astype(float), self._cv, self._cm,
+            self._tk, self._aqv, self._bf, self.road.table, self._work, self._diag_vec, out,
+        )  # fmt: skip
+        if status != _OK:
+            raise self._kernel_error(status, self.t)
+        self._stored = True
+        out[_O_VREF] = float(self.scenario.speed(self.t))
+
     def outputs(self, f_act=None, uef=None) -> VehicleOutputs:
         """Every reported signal from the current state and inputs (only ``az`` and ``rcf`` depend
         on the inputs, through f_act[4], N)."""
-        f_act = np.zeros(4) if f_act is None else np.array(f_act, dtype=float).reshape(4)
-        x = self.x
-        self.derivatives(self.t, x, np.zeros(4), f_act, no_uef if uef is None else uef, store=True)
-        dg = self._diag
-        vp = self._vp
-        zb = corner_heights(x[_ZC], x[_TH], x[_PH], vp)
-        ecc = x[_ZS] - x[_ZR]
-        vx, vy = float(x[_VX]), float(x[_VY])
-        return VehicleOutputs(
-            t=self.t,
-            ecc=ecc,
-            omega=x[_OM].copy(),
-            v_ref=float(self.scenario.speed(self.t)),
-            vx=vx,
-            vy=vy,
-            az=float(dg["acc"][_ZC]),
-            ax=float(dg["ax_cg"]),
-            ay=float(dg["ay_cg"]),
-            susp_defl=zb - x[_ZS],
-            tire_load=dg["f_t"].copy(),
-            roll=float(x[_PH]),
-            pitch=float(x[_TH]),
-            roll_rate=float(x[_DPH]),
-            pitch_rate=float(x[_DTH]),
-            yaw_rate=float(x[_R]),
-            sideslip=math.atan2(vy, abs(vx)),
-            rcf=rcf(float(x[_PH]), float(dg["acc"][_PH]), float(dg["ay_cg"]), float(x[_ZC]), vp),
-            contact=(self._contact_seen | (np.abs(ecc) >= self.params.gap)).astype(float),
-            zc=float(x[_ZC]),
-            vzc=float(x[_VZC]),
-            zs=x[_ZS].copy(),
-            vzs=x[_VZS].copy(),
-            zr=x[_ZR].copy(),
-            vzr=x[_VZR].copy(),
-            zg=np.asarray(dg["zg"], dtype=float).copy(),
-            steer=float(dg["delta"]),
-            distance=float(x[_S]),
-        )
+        out = np.empty(len(OUTPUT_NAMES))
+        self.outputs_into(out, f_act, uef)
+        values = {}
+        for j, base in enumerate(_CORNER_OUTPUTS):
+            values[base] = out[4 * j : 4 * j + 4].copy()
+        for j, name in enumerate(_SCALAR_OUTPUTS):
+            values[name] = float(out[_O_SCALAR + j])
+        return VehicleOutputs(t=self.t, **values)
+
+
+def _vector4(value) -> np.ndarray:
+    """A contiguous float64 (4,) copy or view of ``value`` (the kernels' per-corner inputs)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != (4,) or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a, dtype=float).reshape(4)
+    return a
 
 
 # -- construction from flat parameters (the FMU's parameter names) --------------------------------

@@ -40,6 +40,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .jit import elementwise, kernel
+
 __all__ = [
     "CORNERS",
     "GRAVITY",
@@ -53,6 +55,8 @@ __all__ = [
     "bearing_force",
     "tyre_force",
     "contact_force",
+    "contact_1",
+    "corner_height",
     "link_forces",
     "stator_force",
     "rotor_force",
@@ -196,10 +200,17 @@ def static_loads(p: VerticalParams) -> StaticLoads:
 # -- force functions (vectorised over the corners) ---------------------------------------------
 
 
+@kernel
+def corner_height(zc, theta, phi, l_theta, l_phi):
+    """Body height at one suspension mount (m): ``z_c + l_theta theta + l_phi phi`` (paper eq. 21,
+    small angles; levers in m/rad)."""
+    return zc + l_theta * theta + l_phi * phi
+
+
 def corner_heights(zc, theta, phi, p: VerticalParams) -> np.ndarray:
-    """Body height at the four suspension mounts (m): ``z_c + l_theta theta + l_phi phi``
-    (paper eq. 21, small angles). Also maps velocities (zc', theta', phi') to corner velocities."""
-    return zc + p.lever_theta * theta + p.lever_phi * phi
+    """Body height at the four suspension mounts (m), :func:`corner_height` at each corner.
+    Also maps velocities (zc', theta', phi') to corner velocities."""
+    return elementwise(corner_height, 1, zc, theta, phi, p.lever_theta, p.lever_phi)
 
 
 def suspension_force(z_b, vz_b, z_s, vz_s, f_act, p: VerticalParams) -> np.ndarray:
@@ -227,20 +238,30 @@ def tyre_force(z_r, z_g, p: VerticalParams, static=None) -> np.ndarray:
     return f
 
 
+@kernel
+def contact_1(ecc, vecc, gap, stiffness, damping):
+    """Stator-rotor contact force on one stator (N) and whether it is engaged: see
+    :func:`contact_force` (ecc m, vecc m/s, gap m, stiffness N/m, damping N s/m)."""
+    pen = abs(ecc) - gap
+    if not pen > 0.0:
+        return 0.0, False
+    sign = 1.0 if ecc > 0.0 else -1.0
+    magnitude = stiffness * pen + damping * sign * vecc
+    if magnitude < 0.0:
+        magnitude = 0.0
+    return -sign * magnitude, True
+
+
 def contact_force(ecc, vecc, gap: float, stiffness: float, damping: float):
     """Stator-rotor contact at the air-gap boundary: force on the stator (N) and engagement.
 
     Penetration ``|ecc| - gap`` > 0 engages a Kelvin-Voigt contact that pushes the stator back
     towards the centre; the rotor gets the opposite force. The damping part cannot make the
     contact pull (the force is clipped at zero magnitude).
-    Returns ``(force_on_stator, engaged)`` arrays.
+    Returns ``(force_on_stator, engaged)`` arrays (:func:`contact_1` per corner).
     """
-    ecc = np.asarray(ecc, dtype=float)
-    sign = np.sign(ecc)
-    pen = np.abs(ecc) - gap
-    engaged = pen > 0.0
-    magnitude = np.where(engaged, np.maximum(stiffness * pen + damping * sign * vecc, 0.0), 0.0)
-    return -sign * magnitude, engaged
+    force, engaged = elementwise(contact_1, 2, ecc, vecc, gap, stiffness, damping)
+    return force, engaged.astype(bool)
 
 
 def link_forces(f_ground, p: VerticalParams) -> np.ndarray:

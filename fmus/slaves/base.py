@@ -9,6 +9,11 @@ Direct feedthrough: setting an input marks the slave stale; reading an output re
 (:meth:`IwmSlave.update_outputs`), so outputs always reflect the inputs set at the current
 communication point, whatever the master does between ``fmi2SetReal`` and ``fmi2GetReal``.
 
+Real inputs, outputs and locals live in one float64 buffer indexed by value reference
+(:attr:`IwmSlave.reals`; the attribute of the same name is a property onto it), so
+``fmi2GetReal``/``fmi2SetReal`` over them are one numpy gather/scatter instead of pythonfmu's
+per-variable ``getattr`` loop, and a model can write its outputs straight into the buffer.
+
 Errors never leave this layer as Python exceptions: pythonfmu 0.7.0 releases its references to
 the slave twice when a call raises (once when reporting, again in ``fmi2FreeInstance``), which
 crashes the host later. A refused value (non-finite input or parameter, a parameter set after
@@ -25,6 +30,7 @@ import uuid
 from dataclasses import dataclass, field
 from xml.etree.ElementTree import Element, SubElement
 
+import numpy as np
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real
@@ -82,6 +88,31 @@ class IwmSlave(Fmi2Slave):
         self._stale = True
         self._initialized = False
         self.failure: str | None = None
+        self._reals: list | np.ndarray = []  # by value reference; an array once declaring is done
+        self._buffered: set[int] = set()  # value references of the buffer's Real inputs/outputs/locals
+        self._outputs: set[int] = set()
+        self._fast_get: tuple[list, np.ndarray] | None = None  # last vrs of a batched get, indices
+        self._fast_set: tuple[list, np.ndarray] | None = None
+
+    @property
+    def reals(self) -> np.ndarray:
+        """The Real inputs, outputs and locals by value reference (other entries unused)."""
+        r = self._reals
+        if type(r) is list:
+            r = self._reals = np.array(r, dtype=float)
+        return r
+
+    def real_index(self, names) -> np.ndarray:
+        """Value references (indices into :attr:`reals`) of the named variables."""
+        return np.array([self.declared[n].vr for n in names], dtype=np.intp)
+
+    def real_view(self, names) -> np.ndarray:
+        """A view of :attr:`reals` over the named variables, which must have consecutive value
+        references in that order (the order of their declaration)."""
+        idx = self.real_index(names)
+        if len(idx) and not np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+            raise ValueError(f"variables {list(names)[:3]}... are not declared consecutively")
+        return self.reals[idx[0] : idx[0] + len(idx)] if len(idx) else self.reals[:0]
 
     # -- declaration -------------------------------------------------------------------------
     def declare(
@@ -117,12 +148,24 @@ class IwmSlave(Fmi2Slave):
                 variability = "continuous"
             else:
                 variability = "discrete"
-        if causality in ("parameter", "input"):
-            if start is None:
-                raise ValueError(f"{causality} {name!r} needs a start value")
-            setattr(self, name, start)
-        elif not hasattr(self, name):
-            setattr(self, name, start if start is not None else _zero(kind))
+        if causality in ("parameter", "input") and start is None:
+            raise ValueError(f"{causality} {name!r} needs a start value")
+        if type(self._reals) is not list:
+            raise RuntimeError(f"variable {name!r} declared after the buffer was in use")
+        vr = len(self._reals)
+        buffered = kind == "Real" and causality != "parameter"
+        if buffered:
+            _buffer_property(type(self), name, vr)
+            self._reals.append(float(start) if start is not None else 0.0)
+            self._buffered.add(vr)
+            if causality == "output":
+                self._outputs.add(vr)
+        else:
+            self._reals.append(0.0)
+            if causality in ("parameter", "input"):
+                setattr(self, name, start)
+            elif not hasattr(self, name):
+                setattr(self, name, start if start is not None else _zero(kind))
         var = Var(
             name,
             kind,
@@ -146,6 +189,8 @@ class IwmSlave(Fmi2Slave):
         )
         self.register_variable(fmi_var)
         var.vr = fmi_var.value_reference
+        if var.vr != vr:
+            raise RuntimeError(f"variable {name!r}: value reference {var.vr} is not the buffer's {vr}")
         var.fmi = fmi_var
         self.declared[name] = var
         return var
@@ -233,7 +278,25 @@ class IwmSlave(Fmi2Slave):
         return True
 
     # pythonfmu raises on unknown value references or wrong types; keep that inside this layer.
+    def _indices(self, vrs, cached, outputs_only: bool):
+        """Buffer indices of ``vrs`` if every one is a buffered Real (inputs only for a set),
+        reusing the last call's when the list is the same; else None (the per-variable path)."""
+        if cached is not None and cached[0] == vrs:
+            return cached[1]
+        wanted = self._buffered if not outputs_only else self._buffered - self._outputs
+        if not all(type(v) is int and v in wanted for v in vrs):
+            return None
+        return np.array(vrs, dtype=np.intp)
+
     def get_real(self, vrs):
+        idx = self._indices(vrs, self._fast_get, False)
+        if idx is not None:
+            self._fast_get = (vrs, idx)
+            if self.failure is None and self._stale and not self._outputs.isdisjoint(vrs):
+                self._refresh()
+            if self.failure is not None:
+                return [math.nan if v in self._outputs else float(self.reals[v]) for v in vrs]
+            return self.reals.take(idx).tolist()
         try:
             return super().get_real(vrs)
         except Exception as exc:  # noqa: BLE001
@@ -241,7 +304,15 @@ class IwmSlave(Fmi2Slave):
             return [math.nan] * len(vrs)
 
     def set_real(self, vrs, values):
-        try:
+        idx = self._indices(vrs, self._fast_set, True)
+        if idx is not None:
+            self._fast_set = (vrs, idx)
+            vals = np.array(values, dtype=float)
+            if np.isfinite(vals).all():
+                self.reals[idx] = vals
+                self._stale = True
+                return
+        try:  # a non-finite value or a parameter: one variable at a time, with the messages
             super().set_real(vrs, values)
         except Exception as exc:  # noqa: BLE001
             self.fail(f"fmi2SetReal{list(vrs)}: {type(exc).__name__}: {exc}")
@@ -383,6 +454,30 @@ class IwmSlave(Fmi2Slave):
         for v in sorted(self.declared.values(), key=lambda v: v.vr):
             parts.append(f"{v.vr}:{v.name}:{v.kind}:{v.causality}:{v.unit}")
         return "|".join(parts)
+
+
+def _buffer_property(cls: type, name: str, vr: int) -> None:
+    """Make attribute ``name`` of ``cls`` a property onto ``reals[vr]`` (once per class: every
+    instance declares the same variables in the same order)."""
+    existing = cls.__dict__.get(name)
+    if isinstance(existing, property):
+        if getattr(existing, "vr", None) != vr:
+            raise RuntimeError(f"{cls.__name__}.{name}: value reference {vr} differs between instances")
+        return
+
+    def get(self):
+        return float(self._reals[vr])
+
+    def put(self, value):
+        self._reals[vr] = value
+
+    prop = _RealProperty(get, put, doc=f"Real variable {name!r} (value reference {vr})")
+    prop.vr = vr
+    setattr(cls, name, prop)
+
+
+class _RealProperty(property):
+    """A property onto the buffer that remembers its value reference."""
 
 
 def _zero(kind: str):

@@ -16,8 +16,10 @@ from ..models.road import RoadSpec, road_to_parameters
 from ..models.scenario import PAPER_SCENARIOS, scenario_to_parameters
 from ..models.tyre import MagicFormula
 from ..models.vehicle import (
+    OUTPUT_NAMES,
     VEHICLE_PARAMETERS,
     VERTICAL_PARAMETERS,
+    LinearUef,
     Vehicle,
     VehicleParams,
     vehicle_from_parameters,
@@ -162,6 +164,9 @@ INPUTS: dict[str, tuple[str, str]] = {
 
 if (tuple(VERTICAL), tuple(VEHICLE)) != (VERTICAL_PARAMETERS, VEHICLE_PARAMETERS):
     raise ImportError("VehicleRoad's parameter tables disagree with fmus.models.vehicle's names")
+_OUTPUTS = tuple(f"{b}_{c}" for b in CORNER_OUTPUTS for c in CORNERS) + tuple(SCALAR_OUTPUTS)
+if _OUTPUTS != OUTPUT_NAMES:
+    raise ImportError("VehicleRoad's outputs disagree with fmus.models.vehicle.OUTPUT_NAMES")
 
 
 class VehicleRoad(IwmSlave):
@@ -211,7 +216,7 @@ class VehicleRoad(IwmSlave):
         return vehicle_from_parameters({n: getattr(self, n) for n in names})
 
     def _inputs(self, base: str) -> np.ndarray:
-        return np.array([getattr(self, f"{base}_{c}") for c in CORNERS], dtype=float)
+        return self.real_view([f"{base}_{c}" for c in CORNERS]).copy()
 
     def setup_model(self):
         self.model = self._build()
@@ -226,21 +231,10 @@ class VehicleRoad(IwmSlave):
                 except (TypeError, ValueError):
                     return  # reported when leaving initialization mode
             model = self._provisional[1]
-        out = model.outputs(self._inputs("f_act"))
-        for base in CORNER_OUTPUTS:
-            values = getattr(out, base)
-            for c, v in zip(CORNERS, values.tolist(), strict=True):
-                setattr(self, f"{base}_{c}", v)
-        for name in SCALAR_OUTPUTS:
-            setattr(self, name, float(getattr(out, name)))
+        model.outputs_into(self.real_view(OUTPUT_NAMES), self._inputs("f_act"))
 
     def step(self, current_time, step_size):
         model = self.model
-        f0, k = self._inputs("f_uef"), self._inputs("k_uef")
-        ecc_k = model.ecc()
-
-        def uef(t, ecc):  # interface-Jacobian coupling over the macro step
-            return f0 + k * (ecc - ecc_k)
-
+        uef = LinearUef(self._inputs("f_uef"), self._inputs("k_uef"), model.ecc())  # interface Jacobian
         model.advance(current_time, step_size, self._inputs("torque"), self._inputs("f_act"), uef)
         self._provisional = None
