@@ -9,10 +9,15 @@ other's code; with content-hashed names, equal names mean equal code.
 The bundle keeps the source tree's relative imports working unchanged::
 
     resources/iwm_pmsmuef_<hash>_fmu.py      slave module named in slavemodule.txt (a shim)
+    resources/iwm_pmsmuef_<hash>/__init__.py imports the rest from a stable copy (fmus/bundle.py)
     resources/iwm_pmsmuef_<hash>/models/     copy of fmus/models
     resources/iwm_pmsmuef_<hash>/slaves/     base.py, units.py and this FMU's slave module
     resources/requirements.txt               what the host Python needs (``pythonfmu deploy``)
     resources/pythonfmu/                     pythonfmu's runtime (added by pythonfmu)
+
+At load, the bundle's ``__init__.py`` copies the package once to a per-user folder named by the
+same hash and imports every submodule from there (:mod:`fmus.bundle`), so Python's bytecode and
+numba's compiled kernels are cached once per machine, not rebuilt in every temporary extraction.
 """
 
 from __future__ import annotations
@@ -46,6 +51,14 @@ from {package}.slaves.{module} import {cls}  # noqa: F401
 
 _ctypes.pythonapi.Py_IncRef.argtypes = [_ctypes.py_object]
 _ctypes.pythonapi.Py_IncRef(globals())
+'''
+
+
+# The bundle's package __init__: everything else is imported from the stable per-user copy.
+BUNDLE_INIT = '''"""iwm-cosim physics and slave bundled in an FMU (built by fmus/build.py)."""
+from . import bundle as _bundle
+
+__path__[:] = _bundle.relocate(__name__, list(__path__))
 '''
 
 
@@ -84,9 +97,10 @@ def available() -> list[FmuSpec]:
     return [s for s in FMUS.values() if s.source.exists()]
 
 
-def _bundle_files(spec: FmuSpec) -> dict[str, Path]:
-    """Relative path inside the bundled package -> source file."""
-    files = {"__init__.py": HERE / "__init__.py", "slaves/__init__.py": HERE / "slaves" / "__init__.py"}
+def _bundle_files(spec: FmuSpec) -> dict[str, Path | str]:
+    """Relative path inside the bundled package -> source file (or the text of a generated one)."""
+    files: dict[str, Path | str] = {"__init__.py": BUNDLE_INIT, "bundle.py": HERE / "bundle.py"}
+    files["slaves/__init__.py"] = HERE / "slaves" / "__init__.py"
     for name in ("base.py", "units.py"):
         files[f"slaves/{name}"] = HERE / "slaves" / name
     files[f"slaves/{spec.module}.py"] = spec.source
@@ -100,7 +114,7 @@ def bundle_name(spec: FmuSpec) -> str:
     digest = hashlib.sha256()
     for rel, src in sorted(_bundle_files(spec).items()):
         digest.update(rel.encode())
-        digest.update(src.read_bytes())
+        digest.update(src.encode() if isinstance(src, str) else src.read_bytes())
     return f"iwm_{spec.model_name.lower()}_{digest.hexdigest()[:10]}"
 
 
@@ -122,7 +136,10 @@ def build_fmu(spec: FmuSpec, out: Path) -> Path:
         for rel, src in _bundle_files(spec).items():
             dst = pkg / rel
             dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dst)
+            if isinstance(src, str):
+                dst.write_text(src)
+            else:
+                shutil.copy2(src, dst)
         shim = tmp / f"{package}_fmu.py"
         shim.write_text(SHIM.format(model=spec.model_name, package=package, module=spec.module, cls=spec.cls))
         req = tmp / "requirements.txt"

@@ -35,7 +35,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .motor import MotorGeometry, flux_linkage, phase_currents
+from .jit import kernel, view
+from .motor import MotorGeometry, flux_linkage, phase_currents, phase_currents_1
 
 __all__ = [
     "DriveParams",
@@ -154,6 +155,7 @@ class DriveParams:
 # -- plain functions (complex dq phasors; numpy arrays where it makes sense) ----------------------
 
 
+@kernel
 def discretise(r: float, l: float, omega_e: float, dt: float) -> tuple[complex, complex]:
     """Exact zero-order-hold discretisation over ``dt`` (s) of the dq RL dynamics at electrical speed
     ``omega_e`` (rad/s): ``i(t+dt) = a*i(t) + b*(u - j*omega_e*psi_f)`` with u held; r in Ohm, l in H;
@@ -163,11 +165,13 @@ def discretise(r: float, l: float, omega_e: float, dt: float) -> tuple[complex, 
     return a, (1.0 - a) / z
 
 
+@kernel
 def discretise_euler(r: float, l: float, omega_e: float, dt: float) -> tuple[complex, complex]:
     """Forward-Euler counterpart of :func:`discretise` (the paper's eq. 16)."""
-    return 1.0 - complex(r, omega_e * l) * dt / l, dt / l
+    return 1.0 - complex(r, omega_e * l) * dt / l, complex(dt / l, 0.0)
 
 
+@kernel
 def deadbeat_voltage(
     i_ref: complex,
     i_meas: complex,
@@ -188,6 +192,7 @@ def deadbeat_voltage(
     return (i_ref - a * i_next) / b + emf - d, i_next
 
 
+@kernel
 def limit_voltage(u: complex, u_max: float) -> tuple[complex, bool]:
     """Radial projection of ``u`` onto the disc ``|u| <= u_max`` (V) and whether it was limited.
 
@@ -199,11 +204,13 @@ def limit_voltage(u: complex, u_max: float) -> tuple[complex, bool]:
     return u * (u_max / mag), True
 
 
+@kernel
 def steady_voltage(i: complex, r: float, l: float, omega_e: float, psi_f: float) -> complex:
     """Steady-state dq voltage (V) that holds current ``i`` (A) at ``omega_e`` (rad/s)."""
     return complex(r, omega_e * l) * i + 1j * omega_e * psi_f
 
 
+@kernel
 def q_current_range(
     omega_e: float, r: float, l: float, psi_f: float, u_lim: float, i_max: float
 ) -> tuple[float, float]:
@@ -262,6 +269,160 @@ class DriveOutputs:
     i_q_ref: float  # A, q-current reference of the latest control instant
 
 
+# -- the compiled drive: state and parameters as float vectors ------------------------------------
+# state (complex values as re, im pairs; flags 0/1)
+(_S_I, _S_U, _S_UNEXT, _S_SAT, _S_DHAT, _S_HASPRED, _S_IPRED, _S_XINT, _S_IQREF, _S_HASVF, _S_VF,
+ _S_STARTED, _S_THETA, _S_HASOM, _S_OMLAST, _S_TLAST, _S_T, _S_T0, _S_K, _S_KEY, _S_PLANT, _S_CTRL,
+ _S_EMF, _S_IQLO, _S_IQHI) = (0, 2, 4, 6, 7, 9, 10, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24,
+                              25, 29, 33, 34, 35)  # fmt: skip
+_N_S = 36
+# parameters
+(_P_RS, _P_LS, _P_POLES, _P_PSI, _P_TS, _P_UMAX, _P_ULIM, _P_IMAX, _P_SCALE, _P_KP, _P_KI, _P_FFM,
+ _P_RF, _P_RD, _P_TAUFF, _P_ALPHA, _P_RC, _P_LC, _P_DOB, _P_EULER, _P_STEADY, _P_XPRESET,
+ _N_P) = range(23)  # fmt: skip
+
+
+@kernel
+def _c(s, j):
+    """The complex number stored at ``s[j], s[j + 1]``."""
+    return complex(s[j], s[j + 1])
+
+
+@kernel
+def _put(s, j, z):
+    s[j] = z.real
+    s[j + 1] = z.imag
+
+
+@kernel
+def _road_load(p, v_ref):
+    """N, feed-forward of the per-wheel road load at the reference speed (the integrator only has
+    to take the model error); the rolling resistance changes sign smoothly over V_SMOOTH."""
+    return p[_P_RF] * v_ref / math.sqrt(v_ref * v_ref + V_SMOOTH * V_SMOOTH) + p[_P_RD] * v_ref * abs(v_ref)
+
+
+@kernel
+def _propagate(s, p, dt, omega_e, tol):
+    """The exact plant over ``dt`` (s) with the applied voltage held."""
+    if dt <= tol:
+        return
+    if abs(dt - p[_P_TS]) <= tol:
+        a, b = _c(s, _S_PLANT), _c(s, _S_PLANT + 2)
+    else:
+        a, b = discretise(p[_P_RS], p[_P_LS], omega_e, dt)
+    _put(s, _S_I, a * _c(s, _S_I) + b * (_c(s, _S_U) - complex(0.0, s[_S_EMF])))
+
+
+@kernel
+def _control(s, p, v_ref, vx, omega_e, override, iq_override):
+    """One control instant: speed PI with feed-forward and anti-windup, deadbeat current control
+    with delay compensation and the disturbance observer, the voltage limit."""
+    psi = p[_P_PSI]
+    emf_c = complex(0.0, omega_e * psi)
+    i = _c(s, _S_I)
+    if s[_S_STARTED] == 0.0:  # as if running: hold the preset current over the first period
+        s[_S_STARTED] = 1.0
+        s[_S_HASVF] = 1.0
+        s[_S_VF] = v_ref
+        if p[_P_STEADY] != 0.0 and not override:
+            lo, hi = s[_S_IQLO], s[_S_IQHI]
+            f = p[_P_KP] * (v_ref - vx) + _road_load(p, v_ref)
+            i = complex(0.0, min(max(f, lo * p[_P_SCALE]), hi * p[_P_SCALE]) / p[_P_SCALE])
+            _put(s, _S_I, i)
+        elif p[_P_STEADY] == 0.0:  # the preset torque is held: the integrator takes the rest
+            s[_S_XINT] = p[_P_XPRESET] - _road_load(p, v_ref)
+        u, _ = limit_voltage(steady_voltage(i, p[_P_RC], p[_P_LC], omega_e, psi), p[_P_UMAX])
+        _put(s, _S_U, u)
+    else:
+        s[_S_U], s[_S_U + 1] = s[_S_UNEXT], s[_S_UNEXT + 1]
+    lo, hi = s[_S_IQLO], s[_S_IQHI]
+    if not override:
+        e = v_ref - vx
+        a_ff = (v_ref - s[_S_VF]) / p[_P_TAUFF]  # dirty derivative: exact slope on a ramp
+        s[_S_VF] += (v_ref - s[_S_VF]) * p[_P_ALPHA]
+        scale = p[_P_SCALE]
+        f_lo, f_hi = lo * scale, hi * scale
+        f_un = p[_P_FFM] * a_ff + _road_load(p, v_ref) + p[_P_KP] * e + s[_S_XINT]
+        f = min(max(f_un, f_lo), f_hi)
+        # conditional integration: no integration that drives further into a current/voltage limit
+        wind_up = (f_un >= f_hi and e > 0) or (f_un <= f_lo and e < 0)
+        if s[_S_SAT] != 0.0 and (s[_S_IQREF] - i.imag) * e > 0:
+            wind_up = True
+        if not wind_up:
+            s[_S_XINT] += p[_P_KI] * e * p[_P_TS]
+        s[_S_IQREF] = f / scale
+    else:
+        s[_S_IQREF] = min(max(iq_override, lo), hi)
+    a, b = _c(s, _S_CTRL), _c(s, _S_CTRL + 2)
+    if s[_S_HASPRED] != 0.0 and p[_P_DOB] > 0.0:
+        # prediction error -> lumped voltage error; zero with an exact model (pure deadbeat)
+        _put(s, _S_DHAT, _c(s, _S_DHAT) + p[_P_DOB] * (i - _c(s, _S_IPRED)) / b)
+    u, i_pred = deadbeat_voltage(complex(0.0, s[_S_IQREF]), i, _c(s, _S_U), emf_c, a, b, _c(s, _S_DHAT))
+    s[_S_HASPRED] = 1.0
+    _put(s, _S_IPRED, i_pred)
+    u_next, saturated = limit_voltage(u, p[_P_UMAX])
+    _put(s, _S_UNEXT, u_next)
+    s[_S_SAT] = 1.0 if saturated else 0.0
+
+
+@kernel
+def _drive_advance(s, p, t, h, v_ref, vx, omega, override, iq_override):
+    """:meth:`DpccDriveModel.advance` on the state vector ``s`` (in place) with parameters ``p``."""
+    ts = p[_P_TS]
+    tol = 1e-9 * ts
+    omega_e = p[_P_POLES] * omega
+    if omega_e != s[_S_KEY]:  # discretisations and limits change only with the speed
+        s[_S_KEY] = omega_e
+        a, b = discretise(p[_P_RS], p[_P_LS], omega_e, ts)
+        _put(s, _S_PLANT, a)
+        _put(s, _S_PLANT + 2, b)
+        if p[_P_EULER] != 0.0:
+            a, b = discretise_euler(p[_P_RC], p[_P_LC], omega_e, ts)
+        else:
+            a, b = discretise(p[_P_RC], p[_P_LC], omega_e, ts)
+        _put(s, _S_CTRL, a)
+        _put(s, _S_CTRL + 2, b)
+        s[_S_EMF] = omega_e * p[_P_PSI]
+        s[_S_IQLO], s[_S_IQHI] = q_current_range(
+            omega_e, p[_P_RC], p[_P_LC], p[_P_PSI], p[_P_ULIM], p[_P_IMAX]
+        )
+    t_end = t + h
+    t_cur = s[_S_T]
+    while True:
+        t_next = s[_S_T0] + s[_S_K] * ts
+        if t_next > t_end - tol:
+            break
+        _propagate(s, p, t_next - t_cur, omega_e, tol)
+        t_cur = t_next
+        _control(s, p, v_ref, vx, omega_e, override, iq_override)
+        s[_S_K] += 1.0
+    _propagate(s, p, t_end - t_cur, omega_e, tol)
+    s[_S_T] = t_end
+    # Electrical angle: omega extrapolated linearly from the previous communication point.
+    # A held omega would make theta_e lag by p*(d omega/dt)*h/2 per unit time, i.e. depend
+    # on h; the extrapolated integral telescopes to the trapezoidal rule (no noise gain).
+    slope = 0.0
+    if s[_S_HASOM] != 0.0 and t > s[_S_TLAST]:
+        slope = (omega - s[_S_OMLAST]) / (t - s[_S_TLAST])
+    s[_S_HASOM] = 1.0
+    s[_S_OMLAST], s[_S_TLAST] = omega, t
+    s[_S_THETA] = (s[_S_THETA] + p[_P_POLES] * (omega * h + 0.5 * slope * h * h)) % TWO_PI
+
+
+@kernel
+def _drive_outputs(s, p, out):
+    """torque, i_a, i_b, i_c, theta_e, i_d, i_q, u_d, u_q, i_q_ref (:class:`DriveOutputs`) into ``out``."""
+    th = s[_S_THETA]
+    i_d, i_q = s[_S_I], s[_S_I + 1]
+    ia, ib, ic = phase_currents_1(i_d, i_q, th)
+    out[0] = 1.5 * p[_P_POLES] * p[_P_PSI] * i_q
+    out[1], out[2], out[3] = ia, ib, ic
+    out[4] = th
+    out[5], out[6] = i_d, i_q
+    out[7], out[8] = s[_S_U], s[_S_U + 1]
+    out[9] = s[_S_IQREF]
+
+
 class DpccDriveModel:
     """One drive with its own clock: control instants at ``t0 + k*ts`` regardless of the macro step.
 
@@ -288,36 +449,73 @@ class DpccDriveModel:
     ):
         self.p = params if params is not None else DriveParams()
         p = self.p
-        self._r_c = p.r_s * p.r_ctrl_factor
-        self._l_c = p.l_s * p.l_ctrl_factor
-        self._disc_c = discretise if p.predictor == "exact" else discretise_euler
-        self._alpha_ff = -math.expm1(-p.ts / p.tau_ff)
-        self._u_max = p.u_max
-        self._u_lim = p.u_margin * p.u_max
-        self._scale = p.kt / p.wheel_radius  # N of tyre force per A of i_q
-        self.t = t0
-        self._t0 = t0
-        self._k = 0  # index of the next control instant
-        self._steady_start = torque is None
+        torque_preset = torque
         torque = 0.0 if torque is None else float(torque)
         iq0 = torque / p.kt
         if abs(iq0) > p.i_max:
             raise ValueError(f"initial torque {torque} N·m needs |i_q| = {abs(iq0):.1f} A > i_max")
-        self.i = complex(0.0, iq0)
-        self.u_applied = 0j  # voltage acting now (V)
-        self._u_next = 0j  # voltage commanded for the next period
-        self.saturated = False  # last command was voltage-limited
-        self.d_hat = 0j  # V, estimated voltage disturbance (model error) of the current loop
-        self._i_pred: complex | None = None  # current predicted for this instant at the previous one
-        self.x_int = 0.0  # N, speed-PI integrator (force); a torque preset fills it at the first instant
-        self._x_preset = torque / p.wheel_radius
-        self.i_q_ref = iq0
-        self._v_f: float | None = None  # filtered v_ref; None until the first control instant
-        self._started = False
-        self.theta_e = theta_e % TWO_PI
-        self._omega_last: float | None = None
-        self._t_last: float | None = None
-        self._cache_key: float | None = None
+        pv = np.zeros(_N_P)
+        for index, value in (
+            (_P_RS, p.r_s), (_P_LS, p.l_s), (_P_POLES, p.pole_pairs), (_P_PSI, p.psi_f), (_P_TS, p.ts),
+            (_P_UMAX, p.u_max), (_P_ULIM, p.u_margin * p.u_max), (_P_IMAX, p.i_max),
+            (_P_SCALE, p.kt / p.wheel_radius), (_P_KP, p.kp_speed), (_P_KI, p.ki_speed),
+            (_P_FFM, p.ff_mass), (_P_RF, p.road_force), (_P_RD, p.road_drag), (_P_TAUFF, p.tau_ff),
+            (_P_ALPHA, -math.expm1(-p.ts / p.tau_ff)), (_P_RC, p.r_s * p.r_ctrl_factor),
+            (_P_LC, p.l_s * p.l_ctrl_factor), (_P_DOB, p.dob_gain), (_P_EULER, p.predictor == "euler"),
+            (_P_STEADY, torque_preset is None), (_P_XPRESET, torque / p.wheel_radius),
+        ):  # fmt: skip
+            pv[index] = value
+        st = np.zeros(_N_S)
+        st[_S_I + 1] = iq0
+        st[_S_IQREF] = iq0
+        st[_S_THETA] = theta_e % TWO_PI
+        st[_S_KEY] = math.nan  # no discretisation yet
+        st[_S_T] = st[_S_T0] = math.nan if t0 is None else t0
+        self._s, self._sv = st, view(st)  # the vector (for Python) and what the kernels get
+        self._p = view(pv)
+        self._out = np.zeros(10)
+        self._outv = view(self._out)
+
+    # -- state (views of the state vector) --------------------------------------------------------
+    @property
+    def t(self) -> float | None:
+        """s, the drive's time (None before the first advance without t0)."""
+        return None if math.isnan(self._s[_S_T]) else float(self._s[_S_T])
+
+    @property
+    def i(self) -> complex:
+        """A, dq current i_d + j i_q."""
+        return complex(self._s[_S_I], self._s[_S_I + 1])
+
+    @property
+    def u_applied(self) -> complex:
+        """V, dq voltage acting now."""
+        return complex(self._s[_S_U], self._s[_S_U + 1])
+
+    @property
+    def saturated(self) -> bool:
+        """The last command was voltage-limited."""
+        return bool(self._s[_S_SAT])
+
+    @property
+    def d_hat(self) -> complex:
+        """V, estimated voltage disturbance (model error) of the current loop."""
+        return complex(self._s[_S_DHAT], self._s[_S_DHAT + 1])
+
+    @property
+    def x_int(self) -> float:
+        """N, speed-PI integrator (force)."""
+        return float(self._s[_S_XINT])
+
+    @property
+    def i_q_ref(self) -> float:
+        """A, q-current reference of the latest control instant."""
+        return float(self._s[_S_IQREF])
+
+    @property
+    def theta_e(self) -> float:
+        """rad, electrical angle in [0, 2*pi)."""
+        return float(self._s[_S_THETA])
 
     # -- stepping -------------------------------------------------------------------------------
     def advance(self, t: float, h: float, v_ref: float, vx: float, omega: float, *, iq_ref=None):
@@ -328,125 +526,33 @@ class DpccDriveModel:
         for name, value in (("t", t), ("v_ref", v_ref), ("vx", vx), ("omega", omega)):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
-        p = self.p
-        ts = p.ts
-        tol = 1e-9 * ts
-        if self.t is None:
-            self.t = self._t0 = t
-        elif abs(t - self.t) > tol + 1e-12 * abs(t):
-            raise ValueError(f"advance from t={t!r} s but the drive is at t={self.t!r} s")
-        omega_e = p.pole_pairs * omega
-        if omega_e != self._cache_key:  # discretisations and limits change only with the speed
-            self._cache_key = omega_e
-            self._plant = discretise(p.r_s, p.l_s, omega_e, ts)
-            self._ctrl = self._disc_c(self._r_c, self._l_c, omega_e, ts)
-            self._emf_p = 1j * omega_e * p.psi_f
-            self._iq_range = q_current_range(omega_e, self._r_c, self._l_c, p.psi_f, self._u_lim, p.i_max)
-        t_end = t + h
-        t_cur = self.t
-        while True:
-            t_next = self._t0 + self._k * ts
-            if t_next > t_end - tol:
-                break
-            self._propagate(t_next - t_cur, omega_e, tol)
-            t_cur = t_next
-            self._control(v_ref, vx, omega_e, iq_ref)
-            self._k += 1
-        self._propagate(t_end - t_cur, omega_e, tol)
-        self.t = t_end
-        # Electrical angle: omega extrapolated linearly from the previous communication point.
-        # A held omega would make theta_e lag by p*(d omega/dt)*h/2 per unit time, i.e. depend
-        # on h; the extrapolated integral telescopes to the trapezoidal rule (no noise gain).
-        slope = 0.0
-        if self._omega_last is not None and t > self._t_last:
-            slope = (omega - self._omega_last) / (t - self._t_last)
-        self._omega_last, self._t_last = omega, t
-        self.theta_e = (self.theta_e + p.pole_pairs * (omega * h + 0.5 * slope * h * h)) % TWO_PI
-
-    def _propagate(self, dt: float, omega_e: float, tol: float):
-        if dt <= tol:
-            return
-        if abs(dt - self.p.ts) <= tol:
-            a, b = self._plant
-        else:
-            a, b = discretise(self.p.r_s, self.p.l_s, omega_e, dt)
-        self.i = a * self.i + b * (self.u_applied - self._emf_p)
-
-    def _control(self, v_ref: float, vx: float, omega_e: float, iq_override):
-        p = self.p
-        psi = p.psi_f
-        emf_c = 1j * omega_e * psi
-        if not self._started:  # as if running: hold the preset current over the first period
-            self._started = True
-            self._v_f = v_ref
-            if self._steady_start and iq_override is None:
-                lo, hi = self._iq_range
-                f = p.kp_speed * (v_ref - vx) + self._road_load(v_ref)
-                self.i = complex(0.0, min(max(f, lo * self._scale), hi * self._scale) / self._scale)
-            elif not self._steady_start:  # the preset torque is held: the integrator takes the rest
-                self.x_int = self._x_preset - self._road_load(v_ref)
-            self.u_applied, _ = limit_voltage(
-                steady_voltage(self.i, self._r_c, self._l_c, omega_e, psi), p.u_max
-            )
-        else:
-            self.u_applied = self._u_next
-        lo, hi = self._iq_range
-        if iq_override is None:
-            e = v_ref - vx
-            a_ff = (v_ref - self._v_f) / p.tau_ff  # dirty derivative: exact slope on a ramp
-            self._v_f += (v_ref - self._v_f) * self._alpha_ff
-            scale = self._scale
-            f_lo, f_hi = lo * scale, hi * scale
-            f_un = p.ff_mass * a_ff + self._road_load(v_ref) + p.kp_speed * e + self.x_int
-            f = min(max(f_un, f_lo), f_hi)
-            # conditional integration: no integration that drives further into a current/voltage limit
-            wind_up = (f_un >= f_hi and e > 0) or (f_un <= f_lo and e < 0)
-            if self.saturated and (self.i_q_ref - self.i.imag) * e > 0:
-                wind_up = True
-            if not wind_up:
-                self.x_int += p.ki_speed * e * p.ts
-            self.i_q_ref = f / scale
-        else:
-            self.i_q_ref = min(max(float(iq_override), lo), hi)
-        a, b = self._ctrl
-        if self._i_pred is not None and p.dob_gain > 0.0:
-            # prediction error -> lumped voltage error; zero with an exact model (pure deadbeat)
-            self.d_hat += p.dob_gain * (self.i - self._i_pred) / b
-        u, self._i_pred = deadbeat_voltage(
-            complex(0.0, self.i_q_ref), self.i, self.u_applied, emf_c, a, b, self.d_hat
-        )
-        self._u_next, self.saturated = limit_voltage(u, self._u_max)
-
-    def _road_load(self, v_ref: float) -> float:
-        """N, feed-forward of the per-wheel road load at the reference speed (the integrator only
-        has to take the model error)."""
-        p = self.p
-        return p.road_force * v_ref / math.hypot(v_ref, V_SMOOTH) + p.road_drag * v_ref * abs(v_ref)
+        st = self._s
+        tol = 1e-9 * self.p.ts
+        if math.isnan(st[_S_T]):
+            st[_S_T] = st[_S_T0] = t
+        elif abs(t - st[_S_T]) > tol + 1e-12 * abs(t):
+            raise ValueError(f"advance from t={t!r} s but the drive is at t={float(st[_S_T])!r} s")
+        override = iq_ref is not None
+        _drive_advance(
+            self._sv, self._p, float(t), float(h), float(v_ref), float(vx), float(omega), override,
+            float(iq_ref) if override else 0.0,
+        )  # fmt: skip
 
     # -- outputs --------------------------------------------------------------------------------
     @property
     def torque(self) -> float:
         """N·m, electromagnetic torque 1.5*p*psi_f*i_q."""
-        return 1.5 * self.p.pole_pairs * self.p.psi_f * self.i.imag
+        return 1.5 * self.p.pole_pairs * self.p.psi_f * float(self._s[_S_I + 1])
+
+    def outputs_into(self, out: np.ndarray) -> None:
+        """The outputs of :class:`DriveOutputs` in its field order into ``out`` (10,), SI units."""
+        _drive_outputs(self._sv, self._p, view(out))
 
     @property
     def outputs(self) -> DriveOutputs:
         """The drive's outputs at the present time."""
-        th = self.theta_e
-        i_d, i_q = self.i.real, self.i.imag
-        ia, ib, ic = phase_currents(i_d, i_q, th)
-        return DriveOutputs(
-            torque=self.torque,
-            i_a=ia,
-            i_b=ib,
-            i_c=ic,
-            theta_e=th,
-            i_d=i_d,
-            i_q=i_q,
-            u_d=self.u_applied.real,
-            u_q=self.u_applied.imag,
-            i_q_ref=self.i_q_ref,
-        )
+        _drive_outputs(self._sv, self._p, self._outv)
+        return DriveOutputs(*self._out.tolist())
 
     @property
     def electrical_power(self) -> float:

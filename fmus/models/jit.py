@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["COMPILED", "REASON", "elementwise", "kernel", "pure_requested"]
+__all__ = ["COMPILED", "REASON", "elementwise", "kernel", "pure_requested", "view"]
 
 _LOG = logging.getLogger("iwm_cosim.jit")
 _HERE = Path(__file__).resolve().parent
@@ -100,28 +100,27 @@ if COMPILED and not os.environ.get("NUMBA_CACHE_DIR"):
 
 
 def kernel(fn):
-    """Compile ``fn`` with numba (cached on disk) or, on the plain-Python path, run it as is.
+    """Compile ``fn`` with numba (cached on disk) or, on the plain-Python path, return it as is.
 
     Kernels take float64 scalars, ints and C-contiguous float64 arrays (always the same types at
     a call site: each new type signature is a new compilation), index arrays element by element
-    (``a[i, j]``, 1-D slices only) and report errors by return codes; their Python callers raise
-    the exceptions with messages. On the plain-Python path the arrays are passed as memoryviews:
-    same values, but element access gives Python floats (numpy scalars would be several times
-    slower in plain Python), so the plain path runs at the speed of ordinary Python code.
+    (``a[i, j]``, 1-D slices only, so that a memoryview works as well, see :func:`view`) and
+    report errors by return codes; their Python callers raise the exceptions with messages.
     """
     if not COMPILED:
-
-        def plain(*args):
-            return fn(*[memoryview(a) if type(a) is np.ndarray else a for a in args])
-
-        plain.__name__, plain.__qualname__, plain.__doc__ = fn.__name__, fn.__qualname__, fn.__doc__
-        plain.py_func = fn
-        return plain
+        return fn
     try:
         return _numba.njit(cache=True, error_model="python")(fn)
     except Exception as exc:  # noqa: BLE001 - e.g. no writable cache location: compile uncached
         _warn_once(f"iwm-cosim: numba cannot cache {fn.__qualname__} ({exc}); compiling it per process")
         return _numba.njit(error_model="python")(fn)
+
+
+def view(array: np.ndarray):
+    """What a model passes to its kernels for ``array``: the array itself when compiled, a
+    memoryview of it on the plain-Python path -- the same values, but element access gives Python
+    floats, where numpy scalars would make plain Python several times slower."""
+    return array if COMPILED else memoryview(array)
 
 
 def elementwise(fn, n_out: int, *args):

@@ -32,6 +32,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .jit import elementwise, kernel
+
 __all__ = [
     "MU0",
     "MotorGeometry",
@@ -41,6 +43,7 @@ __all__ = [
     "torque_constant",
     "armature_field_angle",
     "phase_currents",
+    "phase_currents_1",
 ]
 
 MU0 = 1.25663706212e-6  # H/m, vacuum permeability (CODATA 2018)
@@ -288,13 +291,23 @@ def armature_field_angle(i_a: float, i_b: float, i_c: float, geometry: MotorGeom
     return float(w.phase_axis[0] + electrical / p)
 
 
+_SHIFT = 2 * math.pi / 3
+
+
+@kernel
+def phase_currents_1(i_d, i_q, theta_e):
+    """Phase currents (i_a, i_b, i_c) (A) of dq currents (A) at theta_e (rad), scalars: the inverse
+    of the amplitude-invariant Park transform of docs/conventions.md."""
+    return (
+        i_d * math.cos(theta_e - 0.0) - i_q * math.sin(theta_e - 0.0),
+        i_d * math.cos(theta_e - _SHIFT) - i_q * math.sin(theta_e - _SHIFT),
+        i_d * math.cos(theta_e - -_SHIFT) - i_q * math.sin(theta_e - -_SHIFT),
+    )
+
+
 def phase_currents(i_d, i_q, theta_e):
-    """Phase currents (i_a, i_b, i_c) (A) of dq currents at theta_e (rad): the inverse of the
-    amplitude-invariant Park transform of docs/conventions.md (numpy arrays broadcast)."""
+    """Phase currents (i_a, i_b, i_c) (A) of dq currents at theta_e (rad): :func:`phase_currents_1`,
+    elementwise for numpy arrays (which broadcast)."""
     if isinstance(theta_e, float | int) and isinstance(i_d, float | int) and isinstance(i_q, float | int):
-        return tuple(i_d * math.cos(theta_e - s) - i_q * math.sin(theta_e - s) for s in _PHASE_SHIFTS)
-    i_d, i_q, theta_e = np.asarray(i_d), np.asarray(i_q), np.asarray(theta_e)
-    return tuple(i_d * np.cos(theta_e - s) - i_q * np.sin(theta_e - s) for s in _PHASE_SHIFTS)
-
-
-_PHASE_SHIFTS = (0.0, 2 * math.pi / 3, -2 * math.pi / 3)
+        return phase_currents_1(float(i_d), float(i_q), float(theta_e))
+    return elementwise(phase_currents_1, 3, i_d, i_q, theta_e)

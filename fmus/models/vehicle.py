@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, view
 from .road import RoadProfile, RoadSpec, corner_road, road_from_parameters, road_to_parameters
 from .scenario import Scenario, scenario_from_parameters, scenario_to_parameters
 from .tyre import MagicFormula, mf_forces, rolling_moment, slip_rates
@@ -146,7 +146,7 @@ _M_F0, _M_KT, _M_XI, _M_YI, _M_LTH, _M_LPH = range(6)
 _D_ZG, _D_FT, _D_FZ, _D_FX, _D_FY, _D_ACC = 0, 4, 8, 12, 16, 20
 _D_AXCG, _D_AYCG, _D_AX, _D_AY, _D_FG, _D_FSR, _D_DELTA, _N_D = 31, 32, 33, 34, 35, 38, 42, 43
 # status codes of the kernels (the Python callers raise the errors)
-_OK, _BEYOND_ROAD, _DIVERGED, _TYRE_INPUT, _NOT_FINITE = 0, 1, 2, 3, 4
+_OK, _BEYOND_ROAD, _DIVERGED, _TYRE_INPUT, _NOT_FINITE, _BAD_INPUT, _OUT_OF_RANGE = 0, 1, 2, 3, 4, 5, 6
 
 #: The flat output vector of :meth:`Vehicle.outputs_into`, in the FMU's variable names.
 _CORNER_OUTPUTS = ("ecc", "omega", "susp_defl", "tire_load", "contact", "zs", "vzs", "zr", "vzr", "zg")
@@ -160,14 +160,15 @@ _O_VREF = _O_SCALAR
 
 
 @kernel
-def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, store):
+def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, mp, mc_, mv, road, d, u, diag):
     """dx/dt of the 18-DOF vehicle into ``d`` (41,) at state ``x`` with the inputs held: torque
     (N m), f_act (N), the UEF on the stators f_uef (N), the front-wheel steer delta (rad).
 
     cv, cm: the scalars and per-corner rows of :class:`Vehicle` (``_C_*``, ``_M_*``); tk: the
-    tyre's :attr:`MagicFormula.constants`; aqv, bf: the vertical accelerations per state and per
-    force; road: the road's Hermite table; u: (15,) work vector; ``store`` fills ``diag``
-    (``_D_*``). Returns a status code (``_OK``, ``_BEYOND_ROAD``, ``_DIVERGED``, ``_TYRE_INPUT``).
+    tyre's :attr:`MagicFormula.constants`; mp, mc_, mv: the vertical accelerations per state and
+    per force, ``[aqv | bf]`` (11 x 37) as a sparse matrix (row pointers, columns, values: the
+    zeros are skipped); road: the road's Hermite table; u: (15,) work vector; ``diag`` gets the intermediate
+    signals (``_D_*``). Returns a status code (``_OK``, ``_BEYOND_ROAD``, ``_DIVERGED``, ``_TYRE_INPUT``).
     """
     vx, vy, r, s, psi = x[_VX], x[_VY], x[_R], x[_S], x[_PSI]
     th, ph, dth, dph = x[_TH], x[_PH], x[_DTH], x[_DPH]
@@ -232,10 +233,9 @@ def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, 
         d[_OM0 + i] = (torque[i] - fx * radius - m_rr) / iw
         d[_KAP0 + i] = dk
         d[_ALP0 + i] = da
-        if store:
-            diag[_D_FZ + i] = fz
-            diag[_D_FX + i] = fx
-            diag[_D_FY + i] = fy
+        diag[_D_FZ + i] = fz
+        diag[_D_FX + i] = fx
+        diag[_D_FY + i] = fy
     f_x_sum = fxl0 + fxl1 + fxl2 + fxl3
     mz = cv[_C_XA] * f_yf + cv[_C_XB] * f_yr - cv[_C_YA] * (fxl0 - fxl1) - cv[_C_YB] * (fxl2 - fxl3)
     f_air = cv[_C_DRAG] * vx * abs(vx)
@@ -244,11 +244,13 @@ def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, 
     u[12], u[13], u[14] = f_x_sum, f_yf, f_yr
     for i in range(11):
         a = 0.0
-        for j in range(22):
-            a += aqv[i, j] * x[j]
         b = 0.0
-        for j in range(15):
-            b += bf[i, j] * u[j]
+        for q in range(mp[i], mp[i + 1]):
+            j = mc_[q]
+            if j < 22:
+                a += mv[q] * x[j]
+            else:
+                b += mv[q] * u[j - 22]
         d[11 + i] = a + b
 
     # planar motion with the pitch/roll coupling solved in closed form
@@ -274,20 +276,19 @@ def _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, 
     d[_PSI] = r
     d[_X] = vx * cpsi - vy * spsi
     d[_Y] = vx * spsi + vy * cpsi
-    if store:
-        for i in range(4):
-            diag[_D_FT + i] = u[8 + i]
-            diag[_D_FSR + i] = u[4 + i]
-        for i in range(11):
-            diag[_D_ACC + i] = d[11 + i]
-        diag[_D_AXCG] = (f_x_sum - f_air) / m
-        diag[_D_AYCG] = f_y_sum / m
-        diag[_D_AX] = a_x
-        diag[_D_AY] = a_y
-        diag[_D_FG] = f_x_sum
-        diag[_D_FG + 1] = f_yf
-        diag[_D_FG + 2] = f_yr
-        diag[_D_DELTA] = delta
+    for i in range(4):
+        diag[_D_FT + i] = u[8 + i]
+        diag[_D_FSR + i] = u[4 + i]
+    for i in range(11):
+        diag[_D_ACC + i] = d[11 + i]
+    diag[_D_AXCG] = (f_x_sum - f_air) / m
+    diag[_D_AYCG] = f_y_sum / m
+    diag[_D_AX] = a_x
+    diag[_D_AY] = a_y
+    diag[_D_FG] = f_x_sum
+    diag[_D_FG + 1] = f_yf
+    diag[_D_FG + 2] = f_yr
+    diag[_D_DELTA] = delta
     return _OK
 
 
@@ -314,12 +315,16 @@ def _linear_uef(x, f0, k, ecc0, out):
 
 
 @kernel
-def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, aqv, bf, road, work, seen, diag):
+def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, mp, mc_, mv, road, work, seen, diag):
     """``n`` RK4 sub-steps of ``dt`` (s) of :func:`_rhs` from ``x`` (in place), the UEF from
     :func:`_linear_uef` at every stage (f0 N, ku N/m, ecc0 m); ``steer`` (3n,) the steer at the
     start, middle and end of each sub-step (rad). ``work`` (6, 41) scratch; ``seen`` (4,) set to 1
     where ``|ecc| >= gap`` after a sub-step. Returns a status code of :func:`_rhs`, or
-    ``_NOT_FINITE`` if the state became non-finite."""
+    ``_BAD_INPUT`` (torque or f_act not finite), ``_NOT_FINITE`` (the state became non-finite),
+    ``_OUT_OF_RANGE`` (beyond :data:`MAX_BODY_ANGLE` or :data:`MAX_SUSPENSION_DEFLECTION`)."""
+    for i in range(4):
+        if not (math.isfinite(torque[i]) and math.isfinite(f_act[i])):
+            return _BAD_INPUT
     k1, k2, k3, k4, xs = (
         work[0:_N],
         work[_N : 2 * _N],
@@ -332,22 +337,22 @@ def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, aqv, bf, 
     for j in range(n):
         half = 0.5 * dt
         _linear_uef(x, f0, ku, ecc0, fu)
-        st = _rhs(x, torque, f_act, fu, steer[3 * j], cv, cm, tk, aqv, bf, road, k1, u, diag, False)
+        st = _rhs(x, torque, f_act, fu, steer[3 * j], cv, cm, tk, mp, mc_, mv, road, k1, u, diag)
         if st != _OK:
             return st
         _stage(x, half, k1, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, aqv, bf, road, k2, u, diag, False)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, mp, mc_, mv, road, k2, u, diag)
         if st != _OK:
             return st
         _stage(x, half, k2, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, aqv, bf, road, k3, u, diag, False)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, mp, mc_, mv, road, k3, u, diag)
         if st != _OK:
             return st
         _stage(x, dt, k3, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 2], cv, cm, tk, aqv, bf, road, k4, u, diag, False)
+        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 2], cv, cm, tk, mp, mc_, mv, road, k4, u, diag)
         if st != _OK:
             return st
         _rk4_update(x, dt, k1, k2, k3, k4)
@@ -357,17 +362,23 @@ def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, aqv, bf, 
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
             return _NOT_FINITE
+    if abs(x[_PH]) > MAX_BODY_ANGLE or abs(x[_TH]) > MAX_BODY_ANGLE:
+        return _OUT_OF_RANGE
+    for i in range(4):
+        sd = corner_height(x[_ZC], x[_TH], x[_PH], cm[_M_LTH, i], cm[_M_LPH, i]) - x[i]
+        if abs(sd) > MAX_SUSPENSION_DEFLECTION:
+            return _OUT_OF_RANGE
     return _OK
 
 
 @kernel
-def _outputs(x, f_act, f_uef, delta, seen, cv, cm, tk, aqv, bf, road, work, diag, out):
+def _outputs(x, f_act, f_uef, delta, seen, cv, cm, tk, mp, mc_, mv, road, work, diag, out):
     """Every output of :data:`OUTPUT_NAMES` but ``v_ref`` into ``out`` (SI units), from the state,
     f_act (N) and the UEF (N) (only ``az`` and ``rcf`` depend on them). Returns a status code."""
     d, u, torque = work[0:_N], work[5 * _N : 5 * _N + 15], work[5 * _N + 15 : 5 * _N + 19]
     for i in range(4):
         torque[i] = 0.0
-    st = _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, aqv, bf, road, d, u, diag, True)
+    st = _rhs(x, torque, f_act, f_uef, delta, cv, cm, tk, mp, mc_, mv, road, d, u, diag)
     if st != _OK:
         return st
     gap = cv[_C_GAP]
@@ -585,18 +596,27 @@ class Vehicle:
             (_C_WB, self._wheelbase), (_C_G, v.g), (_C_TRACKS, v.T_f + v.T_r), (_C_HC, v.h_c),
         ):  # fmt: skip
             cv[index] = value
-        self._cv = cv
-        self._cm = np.ascontiguousarray(
+        # what the kernels get (jit.view: the arrays, or memoryviews of them in plain Python)
+        self._cm_array = np.ascontiguousarray(
             np.stack([self._f0, v.k_t, self._xi, self._yi, v.lever_theta, v.lever_phi]), dtype=float
         )
-        self._aqv = np.ascontiguousarray(self._aqv)
-        self._bf = np.ascontiguousarray(self._bf)
-        self._tk = np.array(self._mf.constants)
-        self._work = np.zeros(6 * _N)
+        self._consts = tuple(
+            view(a)
+            for a in (
+                cv,
+                self._cm_array,
+                np.array(self._mf.constants),
+                *_sparse_rows(np.hstack([self._aqv, self._bf])),
+                road.table,
+            )
+        )
+        self._work = view(np.zeros(6 * _N))
         self._diag_vec = np.zeros(_N_D)
-        self._u = np.zeros(15)
+        self._diag_view = view(self._diag_vec)
+        self._scratch = view(np.zeros(_N_D))
+        self._u = view(np.zeros(15))
         self._zeros = np.zeros(4)
-        self._seen = np.zeros(4)
+        self._no_steer: dict[int, np.ndarray] = {}
         self._stored = False
         self.reset()
 
@@ -643,15 +663,18 @@ class Vehicle:
     def _steer(self, t: float) -> float:
         return float(self.scenario.steer(t)) if self._steered else 0.0
 
-    def _kernel_error(self, status: int, t: float, h: float | None = None) -> Exception:
-        """The exception of a kernel's status code (the messages the model has always given)."""
+    def _kernel_error(self, status: int, diag: np.ndarray, t: float, h: float | None = None) -> Exception:
+        """The exception of a kernel's status code (the messages the model has always given);
+        ``diag`` the diagnostics vector the kernel wrote."""
         if status == _BEYOND_ROAD:
-            s = float(self._diag_vec[_D_ZG])
+            s = float(diag[_D_ZG])
             return ValueError(f"s_front = {s!r} m is beyond the road length {self.road.length!r} m")
         if status == _DIVERGED:
             return FloatingPointError("the travelled distance became non-finite (the state diverged)")
         if status == _TYRE_INPUT:
             return ValueError("tyre_forces: non-finite input (the vehicle state diverged)")
+        if status == _BAD_INPUT:
+            return ValueError("torque and f_act must be finite")
         if h is not None:
             return FloatingPointError(f"vehicle state became non-finite in [{t!r}, {t + h!r}] s")
         return FloatingPointError(f"vehicle kernel failed with status {status}")
@@ -667,12 +690,13 @@ class Vehicle:
             delta = self._steer(t)
         f_uef = np.ascontiguousarray(uef(t, x[_ZS] - x[_ZR]), dtype=float).reshape(4)
         d = np.empty(_N)
+        diag = self._diag_view if store else self._scratch
         status = _rhs(
-            x, _vector4(torque), _vector4(f_act), f_uef, float(delta), self._cv, self._cm, self._tk,
-            self._aqv, self._bf, self.road.table, d, self._u, self._diag_vec, bool(store),
+            view(x), view(_vector4(torque)), view(_vector4(f_act)), view(f_uef), float(delta),
+            *self._consts, view(d), self._u, diag,
         )  # fmt: skip
         if status != _OK:
-            raise self._kernel_error(status, t)
+            raise self._kernel_error(status, diag, t)
         self._stored = self._stored or bool(store)
         return d
 
@@ -714,33 +738,38 @@ class Vehicle:
             raise ValueError(f"step must be positive and finite, got {h!r}")
         if abs(t - self.t) > 0.5 * self.params.h_max:
             raise ValueError(f"advance from t={t!r} s but the vehicle is at t={self.t!r} s")
-        torque = np.array(torque, dtype=float).reshape(4)
-        f_act = np.array(f_act, dtype=float).reshape(4)
-        if not (np.all(np.isfinite(torque)) and np.all(np.isfinite(f_act))):
-            raise ValueError("torque and f_act must be finite")
+        torque, f_act = _vector4(torque), _vector4(f_act)
         n = max(1, math.ceil(h / self.params.h_max - 1e-9))
         dt = h / n
-        steer = np.zeros(3 * n)
         if self._steered:
             times = []
             for k in range(n):
                 tk = t + k * dt
                 times += [tk, tk + 0.5 * dt, tk + dt]
-            steer[:] = self.scenario.steer(np.array(times))
+            steer = np.asarray(self.scenario.steer(np.array(times)), dtype=float)
+        else:
+            steer = self._no_steer.get(n)
+            if steer is None:
+                steer = self._no_steer[n] = np.zeros(3 * n)
         x = self.x.copy()
         seen = np.zeros(4)
         if uef is None or isinstance(uef, LinearUef):
             law = LinearUef(self._zeros, self._zeros, self._zeros) if uef is None else uef
+            vectors = (torque, f_act, _vector4(law.f0), _vector4(law.k), _vector4(law.ecc0), steer)
             status = _advance(
-                x, n, dt, torque, f_act, _vector4(law.f0), _vector4(law.k), _vector4(law.ecc0), steer,
-                self._cv, self._cm, self._tk, self._aqv, self._bf, self.road.table, self._work, seen,
-                self._diag_vec,
+                view(x), n, dt, *(view(a) for a in vectors), *self._consts, self._work, view(seen),
+                self._scratch,
             )  # fmt: skip
+        elif not (np.all(np.isfinite(torque)) and np.all(np.isfinite(f_act))):
+            status = _BAD_INPUT
         else:
             status = self._advance_callable(x, t, n, dt, torque, f_act, uef, steer, seen)
+            if status == _OK:
+                self._check_validity(x, t + h)
+        if status == _OUT_OF_RANGE:
+            self._check_validity(x, t + h)
         if status != _OK:
-            raise self._kernel_error(status, t, h)
-        self._check_validity(x, t + h)
+            raise self._kernel_error(status, self._scratch, t, h)
         self.x = x
         self.t = t + h
         self._contact_seen = seen != 0.0
@@ -748,31 +777,31 @@ class Vehicle:
     def _advance_callable(self, x, t, n, dt, torque, f_act, uef, steer, seen) -> int:
         """:func:`_advance` with the UEF from a Python callable at every stage (the reference's
         exact coupling): the same kernels, the stage loop in Python."""
-        k1, k2, k3, k4, xs = (self._work[i * _N : (i + 1) * _N] for i in range(5))
-        u, gap, args = self._u, self.params.gap, (self._cv, self._cm, self._tk, self._aqv, self._bf)
-        table, diag = self.road.table, self._diag_vec
+        work = np.zeros((5, _N))
+        k1, k2, k3, k4, xs = (view(row) for row in work)
+        xv, tv, fv, u, gap = view(x), view(torque), view(f_act), self._u, self.params.gap
         for j in range(n):
             tk = t + j * dt
             half = 0.5 * dt
             for ki, (tau, c, src, dst) in enumerate(
                 (
-                    (tk, 0.0, x, k1),
+                    (tk, 0.0, k1, k1),
                     (tk + half, half, k1, k2),
                     (tk + half, half, k2, k3),
                     (tk + dt, dt, k3, k4),
                 )
             ):
                 if ki == 0:
-                    state = x
+                    state, sv = x, xv
                 else:
-                    _stage(x, c, src, xs)
-                    state = xs
+                    _stage(xv, c, src, xs)
+                    state, sv = work[4], xs
                 f_uef = np.ascontiguousarray(uef(tau, state[_ZS] - state[_ZR]), dtype=float).reshape(4)
                 delta = steer[3 * j + (0 if ki == 0 else 1 if ki < 3 else 2)]
-                status = _rhs(state, torque, f_act, f_uef, delta, *args, table, dst, u, diag, False)
+                status = _rhs(sv, tv, fv, view(f_uef), delta, *self._consts, dst, u, self._scratch)
                 if status != _OK:
                     return status
-            _rk4_update(x, dt, k1, k2, k3, k4)
+            _rk4_update(xv, dt, k1, k2, k3, k4)
             seen[np.abs(x[_ZS] - x[_ZR]) >= gap] = 1.0
         return _OK if np.all(np.isfinite(x)) else _NOT_FINITE
 
@@ -787,7 +816,7 @@ class Vehicle:
                     f"(|{name}| ≤ {MAX_BODY_ANGLE} rad: small-angle body kinematics)"
                 )
         zc, th, ph = float(x[_ZC]), float(x[_TH]), float(x[_PH])
-        lt, lp = self._cm[_M_LTH].tolist(), self._cm[_M_LPH].tolist()
+        lt, lp = self._cm_array[_M_LTH].tolist(), self._cm_array[_M_LPH].tolist()
         sd = [corner_height(zc, th, ph, lt[i], lp[i]) - float(x[i]) for i in range(4)]
         i = max(range(4), key=lambda j: abs(sd[j]))
         if abs(sd[i]) > MAX_SUSPENSION_DEFLECTION:
@@ -809,11 +838,11 @@ class Vehicle:
         else:
             f_uef = np.ascontiguousarray(uef(self.t, x[_ZS] - x[_ZR]), dtype=float).reshape(4)
         status = _outputs(
-            x, f_act, f_uef, self._steer(self.t), self._contact_seen.astype(float), self._cv, self._cm,
-            self._tk, self._aqv, self._bf, self.road.table, self._work, self._diag_vec, out,
+            view(x), view(f_act), view(f_uef), self._steer(self.t), view(self._contact_seen.astype(float)),
+            *self._consts, self._work, self._diag_view, view(out),
         )  # fmt: skip
         if status != _OK:
-            raise self._kernel_error(status, self.t)
+            raise self._kernel_error(status, self._diag_vec, self.t)
         self._stored = True
         out[_O_VREF] = float(self.scenario.speed(self.t))
 
@@ -828,6 +857,13 @@ class Vehicle:
         for j, name in enumerate(_SCALAR_OUTPUTS):
             values[name] = float(out[_O_SCALAR + j])
         return VehicleOutputs(t=self.t, **values)
+
+
+def _sparse_rows(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row pointers, column indices and values of the nonzeros of ``m``, row by row."""
+    rows, cols = np.nonzero(m)
+    ptr = np.searchsorted(rows, np.arange(m.shape[0] + 1)).astype(np.int64)
+    return ptr, cols.astype(np.int64), np.ascontiguousarray(m[rows, cols], dtype=float)
 
 
 def _vector4(value) -> np.ndarray:

@@ -7,7 +7,9 @@ output depends directly on an input (``depends=[]``): the drive breaks algebraic
 
 from __future__ import annotations
 
-from ..models.drive import DRIVE_PARAMETERS, DpccDriveModel, DriveParams, drive_from_parameters
+from dataclasses import fields
+
+from ..models.drive import DRIVE_PARAMETERS, DpccDriveModel, DriveOutputs, DriveParams, drive_from_parameters
 from .base import IwmSlave
 
 __all__ = ["DpccDrive"]
@@ -53,6 +55,8 @@ OUTPUTS: dict[str, tuple[str, str]] = {
 
 if set(PARAMETERS) != set(DRIVE_PARAMETERS):
     raise ImportError("DpccDrive's parameter table disagrees with fmus.models.drive's names")
+if tuple(OUTPUTS) != tuple(f.name for f in fields(DriveOutputs)):
+    raise ImportError("DpccDrive's outputs disagree with fmus.models.drive.DriveOutputs")
 
 
 class DpccDrive(IwmSlave):
@@ -109,9 +113,7 @@ class DpccDrive(IwmSlave):
                 model = self._build()
             except (TypeError, ValueError):
                 return  # reported when leaving initialization mode
-        out = model.outputs
-        for name in OUTPUTS:
-            setattr(self, name, getattr(out, name))
+        model.outputs_into(self.real_view(OUTPUTS))
 
     def step(self, current_time, step_size):
         self.model.advance(current_time, step_size, self.v_ref, self.vx, self.omega)
