@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .jit import kernel
 from .motor import MU0, MotorGeometry, winding
 
 __all__ = [
@@ -52,6 +53,7 @@ __all__ = [
     "uef_characteristic",
     "cached_model",
     "uef_from_parameters",
+    "uef_fast",
 ]
 
 
@@ -544,6 +546,15 @@ class UefModel:
         self._fast_k = kk.astype(float)
         self._fast_m = m.astype(float)
         self._fast_scale = 2 * np.pi * self._scale
+        n_basis = coef.shape[2]
+        self._fast_args = (  # the kernel's view: kept terms as (source pair, basis function, coefficients)
+            self._fast_k,
+            np.ascontiguousarray(self._fast_matrix.real),
+            np.ascontiguousarray(self._fast_matrix.imag),
+            (keep // n_basis).astype(np.int64),
+            (keep % n_basis).astype(np.int64),
+            float(self._fast_scale),
+        )
 
     # -- evaluation ------------------------------------------------------------------------------
     def _clamp(self, ecc: float):
@@ -572,25 +583,7 @@ class UefModel:
         return UefResult(f, fx, stiffness, eps, clamped)
 
     def _evaluate_fast(self, eps, i_a, i_b, i_c, theta_e):
-        angle = self._fast_k * theta_e
-        basis = np.concatenate(((1.0,), np.cos(angle), np.sin(angle)))
-        q = np.array((1.0, i_a, i_b, i_c, i_a * i_a, i_a * i_b, i_a * i_c, i_b * i_b, i_b * i_c, i_c * i_c))
-        z = self._fast_matrix @ np.outer(q, basis).ravel()[self._fast_keep]  # cos harmonics of B²e^{jα}
-        # Σ z_m·I_m(ε) with I_m = ρ^m (m·s + 1)/s³ is (s·ρ·P′(ρ) + P(ρ))/s³ for P(ρ) = Σ z_m ρ^m:
-        # one Horner pass gives P, P′ and P″ (for the ε-derivative)
-        s = math.sqrt(1.0 - eps * eps)
-        rho = eps / (1.0 + s)
-        p = dp = ddp = 0j
-        for c in reversed(z.tolist()):
-            ddp = ddp * rho + 2 * dp
-            dp = dp * rho + p
-            p = p * rho + c
-        a = s * rho * dp + p
-        ds, drho = -eps / s, 1.0 / (s * (1.0 + s))
-        da = ds * rho * dp + drho * (dp * (1.0 + s) + s * rho * ddp)
-        total = self._fast_scale * a / s**3
-        dfe = self._fast_scale * (da / s**3 - 3 * a * ds / s**4)
-        return total.real, total.imag, dfe.real
+        return uef_fast(float(eps), float(i_a), float(i_b), float(i_c), float(theta_e), *self._fast_args)
 
     def evaluate_many(self, ecc, i_a, i_b, i_c, theta_e) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised fast path: (force, force_x, stiffness) arrays for broadcast array inputs.
@@ -672,6 +665,45 @@ class UefModel:
             b = b * np.conj(fields.lam)
         b = b / (1.0 - eps * self._cos)
         return UefField(self.alpha, b.real.copy(), b.imag.copy())
+
+
+@kernel
+def uef_fast(eps, i_a, i_b, i_c, theta_e, k, m_re, m_im, pair, index, scale):
+    """The fast path of :meth:`UefModel.evaluate`: (force, force_x, dF/dε) in N at the effective
+    eccentricity ``eps``, phase currents (A) and rotor angle ``theta_e`` (rad).
+
+    The cosine harmonics z_m of B²·e^{jα} are ``(m_re + j m_im) @ w`` over the kept terms
+    ``w = q[pair]·basis[index]`` of the source products q = [1, i_a, ..., i_c²] and the Fourier
+    basis [1, cos(kθ), sin(kθ)] (k the orders ``k``); then Σ z_m·I_m(ε) with I_m = ρ^m (m·s + 1)/s³
+    is (s·ρ·P′(ρ) + P(ρ))/s³ for P(ρ) = Σ z_m ρ^m: one Horner pass gives P, P′ and P″ (for the
+    ε-derivative). ``scale`` = 2π·L·r/(2μ0).
+    """
+    n = k.shape[0]
+    basis = np.empty(2 * n + 1)
+    basis[0] = 1.0
+    for j in range(n):
+        angle = k[j] * theta_e
+        basis[1 + j] = math.cos(angle)
+        basis[1 + n + j] = math.sin(angle)
+    q = np.array((1.0, i_a, i_b, i_c, i_a * i_a, i_a * i_b, i_a * i_c, i_b * i_b, i_b * i_c, i_c * i_c))
+    w = q[pair] * basis[index]
+    z_re = m_re @ w
+    z_im = m_im @ w
+    s = math.sqrt(1.0 - eps * eps)
+    rho = eps / (1.0 + s)
+    p = dp = ddp = 0j
+    for j in range(z_re.shape[0] - 1, -1, -1):
+        c = complex(z_re[j], z_im[j])
+        ddp = ddp * rho + 2 * dp
+        dp = dp * rho + p
+        p = p * rho + c
+    a = s * rho * dp + p
+    ds, drho = -eps / s, 1.0 / (s * (1.0 + s))
+    da = ds * rho * dp + drho * (dp * (1.0 + s) + s * rho * ddp)
+    s3 = s * s * s
+    total = scale * a / s3
+    dfe = scale * (da / s3 - 3 * a * ds / (s3 * s))
+    return total.real, total.imag, dfe.real
 
 
 @functools.lru_cache(maxsize=8)
