@@ -1,61 +1,58 @@
-"""CPU time of the vehicle per 1 ms macro step: model ``advance``, its right-hand side, the FMU.
+"""The vehicle per 1 ms macro step, compiled against plain Python, side by side in one process.
 
-``python -m benchmarks vehicle``. The FMU part uses build/fmus/VehicleRoad.fmu (``make fmus``).
-CPU time (``time.process_time``), so a busy machine inflates it less than wall time.
+``python -m benchmarks vehicle``. The plain-Python path is a second copy of ``fmus.models``
+imported with ``IWM_COSIM_PURE=1`` (:func:`fmus.models.jit.plain_copy`): same source, same
+numbers (checked here over 10 s of const_20 and fishhook_20), interleaved in rounds so machine
+load affects both alike. The FMU part uses build/fmus/VehicleRoad.fmu (``make fmus``). CPU time
+(``time.process_time``), so a busy machine inflates it less than wall time.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 
-from fmus.models.road import RoadProfile, RoadSpec
-from fmus.models.scenario import PAPER_SCENARIOS
-from fmus.models.vehicle import Vehicle, VehicleParams, no_uef
+import fmus.models as compiled
+import fmus.models.road
+import fmus.models.scenario
+import fmus.models.vehicle  # noqa: F401 - the compiled copy's submodules
+from fmus.models import jit
 from fmus.models.vertical import CORNERS
 
 __all__ = ["main"]
 
 H = 1e-3
-STEPS = 2000
 FMU = Path(__file__).resolve().parents[1] / "build" / "fmus" / "VehicleRoad.fmu"
 TORQUE = np.full(4, 20.0)
+K_UEF = np.full(4, 2.25e6)
 
 
-def _vehicle(scenario: str) -> Vehicle:
-    return Vehicle(VehicleParams(), RoadProfile(RoadSpec(road_class="B")), PAPER_SCENARIOS[scenario])
+def _vehicle(pkg, scenario: str):
+    v, r, s = pkg.vehicle, pkg.road, pkg.scenario
+    return v.Vehicle(
+        v.VehicleParams(), r.RoadProfile(r.RoadSpec(road_class="B")), s.PAPER_SCENARIOS[scenario]
+    )
 
 
-def _time_model(scenario: str, with_uef: bool) -> float:
-    veh = _vehicle(scenario)
-    f_act = np.zeros(4)
-    k_e = np.full(4, 2.25e6)
+def _run(pkg, scenario: str, steps: int, record: bool = False):
+    """CPU s per step of advance (with the FMU's interface-Jacobian UEF law) + outputs; states."""
+    veh = _vehicle(pkg, scenario)
+    f_act, out = np.zeros(4), np.empty(len(pkg.vehicle.OUTPUT_NAMES))
+    states = []
     start = time.process_time()
-    for k in range(STEPS):
-        if with_uef:  # what the FMU passes: f + k (e - e_k)
-            e_k, f = veh.ecc(), k_e * veh.ecc()
-            veh.advance(k * H, H, TORQUE, f_act, lambda t, e, f=f, e_k=e_k: f + k_e * (e - e_k))
-        else:
-            veh.advance(k * H, H, TORQUE, f_act)
-        veh.outputs(f_act)
-    return (time.process_time() - start) / STEPS
+    for k in range(steps):
+        e = veh.ecc()
+        veh.advance(k * H, H, TORQUE, f_act, pkg.vehicle.LinearUef(K_UEF * e, K_UEF, e))
+        veh.outputs_into(out, f_act)
+        if record:
+            states.append(veh.state)
+    return (time.process_time() - start) / steps, np.array(states)
 
 
-def _time_rhs() -> float:
-    veh = _vehicle("fishhook_20")
-    for k in range(2300):  # into the steer, with the road under both axles
-        veh.advance(k * H, H, TORQUE, np.zeros(4))
-    x, z = veh.state, np.zeros(4)
-    n = 5000
-    start = time.process_time()
-    for _ in range(n):
-        veh.derivatives(veh.t, x, TORQUE, z, no_uef)
-    return (time.process_time() - start) / n
-
-
-def _time_fmu() -> float:
+def _time_fmu(steps: int) -> float:
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -74,50 +71,56 @@ def _time_fmu() -> float:
     ins = [vr[f"{b}_{c}"] for b in ("torque", "f_uef", "k_uef", "f_act") for c in CORNERS]
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
     values = [20.0] * 4 + [0.0] * 12
+    fmu.setReal(ins, values)
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
+    fmu.getReal(outs)
     start = time.process_time()
-    for k in range(STEPS):
+    for k in range(1, steps + 1):
         fmu.setReal(ins, values)
         fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
         fmu.getReal(outs)
-    total = (time.process_time() - start) / STEPS
+    total = (time.process_time() - start) / steps
     fmu.terminate()
     fmu.freeInstance()
     return total
 
 
-def _row(label: str, value: str, note: str) -> None:
-    print(f"  {label:<44s}{value}  ({note})")
+def main(rounds: int = 5) -> dict[str, float]:
+    plain = jit.plain_copy()
+    path = "numba" if jit.COMPILED else jit.REASON
+    print(f"vehicle per 1 ms macro step (16 right-hand sides); compiled path: {path}")
+    # same numbers: 10 s of each scenario on both paths
+    for scenario in ("const_20", "fishhook_20"):
+        _, a = _run(compiled, scenario, 10_000, record=True)
+        _, b = _run(plain, scenario, 10_000, record=True)
+        scale = np.maximum(np.max(np.abs(a), axis=0), np.finfo(float).tiny)
+        rel = float(np.max(np.abs(a - b) / scale))
+        print(f"  {scenario}: 10 s compiled vs plain, max |difference| / max |state| = {rel:.3g}"
+              f" (bit-identical: {np.array_equal(a, b)})")  # fmt: skip
+    times = {(p, s): [] for p in ("compiled", "plain") for s in ("const_20", "fishhook_20")}
+    for _ in range(rounds):
+        for scenario in ("const_20", "fishhook_20"):
+            times[("compiled", scenario)].append(_run(compiled, scenario, 2000)[0])
+            times[("plain", scenario)].append(_run(plain, scenario, 200)[0])
+    med = {k: statistics.median(v) for k, v in times.items()}
+    result = {}
+    for scenario in ("const_20", "fishhook_20"):
+        c, p = med[("compiled", scenario)], med[("plain", scenario)]
+        result[scenario] = p / c
+        print(
+            f"  {scenario}: advance + outputs  compiled {c * 1e6:8.1f} us CPU   plain {p * 1e6:8.1f} us CPU"
+            f"   plain/compiled x{p / c:.1f}"
+        )
+    if FMU.exists():
+        fmu = _time_fmu(2000)
+        c = med[("compiled", "const_20")]
+        print(
+            f"  FMU set/doStep/get all outputs, const_20: {fmu * 1e6:8.1f} us CPU (x{fmu / c:.2f} of model)"
+        )
+    else:
+        print(f"FMU not built ({FMU}); run `make fmus` for the FMU timing")
+    return result
 
 
-def main() -> None:
-    p = VehicleParams()
-    n_sub = round(H / p.h_max)
-    print(f"vehicle, 1 ms macro step = {n_sub} RK4 sub-steps of {p.h_max * 1e3:g} ms ({4 * n_sub} RHS calls)")
-    straight = _time_model("const_20", False)
-    uef = _time_model("const_20", True)
-    fish = _time_model("fishhook_20", False)
-    rhs = _time_rhs()
-    _row(
-        "model advance + outputs, const_20", f"{straight * 1e3:7.3f} ms CPU", f"x{straight / H:.2f} real time"
-    )
-    _row(
-        "... with the interface-Jacobian UEF lambda",
-        f"{uef * 1e3:7.3f} ms CPU",
-        f"x{uef / straight:.2f} of plain",
-    )
-    _row("... fishhook_20 (steered)", f"{fish * 1e3:7.3f} ms CPU", f"x{fish / straight:.2f} of plain")
-    _row(
-        "one right-hand side (steered)",
-        f"{rhs * 1e6:7.1f} us CPU",
-        f"{4 * n_sub} of them: x{4 * n_sub * rhs / fish:.2f}",
-    )
-    if not FMU.exists():
-        print(f"FMU not built ({FMU}); run `make fmus` for the side-by-side FMU timing")
-        return
-    fmu = _time_fmu()
-    _row(
-        "FMU set/doStep/get all outputs, const_20",
-        f"{fmu * 1e3:7.3f} ms CPU",
-        f"x{fmu / straight:.2f} of model",
-    )
-    print(f"  10 s of simulated time through the FMU: about {fmu * 1e4:.0f} s CPU")
+if __name__ == "__main__":
+    main()

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["COMPILED", "REASON", "elementwise", "kernel", "pure_requested", "view"]
+__all__ = ["COMPILED", "REASON", "elementwise", "kernel", "plain_copy", "pure_requested", "view"]
 
 _LOG = logging.getLogger("iwm_cosim.jit")
 _HERE = Path(__file__).resolve().parent
@@ -133,3 +133,33 @@ def elementwise(fn, n_out: int, *args):
     if n_out == 1:
         return np.array(rows, dtype=float).reshape(shape)
     return tuple(np.array([r[i] for r in rows], dtype=float).reshape(shape) for i in range(n_out))
+
+
+def plain_copy(name: str = "iwm_plain_models"):
+    """A second copy of this package, imported under ``name`` on the plain-Python path (as with
+    ``IWM_COSIM_PURE=1``), for comparing the two paths side by side in one process (tests,
+    benchmarks). Build model objects from each copy's own classes."""
+    import importlib
+    import importlib.util
+    import sys
+
+    if name in sys.modules:
+        return sys.modules[name]
+    previous = os.environ.get("IWM_COSIM_PURE")
+    os.environ["IWM_COSIM_PURE"] = "1"
+    try:
+        spec = importlib.util.spec_from_file_location(
+            name, _HERE / "__init__.py", submodule_search_locations=[str(_HERE)]
+        )
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[name] = package
+        spec.loader.exec_module(package)
+        for path in sorted(_HERE.glob("*.py")):
+            if path.stem != "__init__":
+                importlib.import_module(f"{name}.{path.stem}")
+    finally:
+        if previous is None:
+            os.environ.pop("IWM_COSIM_PURE", None)
+        else:
+            os.environ["IWM_COSIM_PURE"] = previous
+    return package

@@ -169,6 +169,12 @@ class Scenario:
         return [self.steer_start, t1, t2, t3, t4, t5], [0.0, a, a, -a, -a, 0.0]
 
     # -- references -------------------------------------------------------------------------
+    @property
+    def constant_speed(self) -> float | None:
+        """m/s, the reference speed when it never changes (every kind but 'ramp'), else None: what
+        :meth:`speed` returns at any t, without numpy (the vehicle asks at every output)."""
+        return None if self.kind == "ramp" else float(self.v_start)
+
     def speed(self, t) -> np.ndarray:
         """Reference speed v_ref(t), m/s."""
         t = _times(t)

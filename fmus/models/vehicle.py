@@ -617,6 +617,7 @@ class Vehicle:
         self._u = view(np.zeros(15))
         self._zeros = np.zeros(4)
         self._no_steer: dict[int, np.ndarray] = {}
+        self._v_const = scenario.constant_speed
         self._stored = False
         self.reset()
 
@@ -844,7 +845,8 @@ class Vehicle:
         if status != _OK:
             raise self._kernel_error(status, self._diag_vec, self.t)
         self._stored = True
-        out[_O_VREF] = float(self.scenario.speed(self.t))
+        v_ref = self._v_const
+        out[_O_VREF] = float(self.scenario.speed(self.t)) if v_ref is None else v_ref
 
     def outputs(self, f_act=None, uef=None) -> VehicleOutputs:
         """Every reported signal from the current state and inputs (only ``az`` and ``rcf`` depend

@@ -93,6 +93,7 @@ class IwmSlave(Fmi2Slave):
         self._outputs: set[int] = set()
         self._fast_get: tuple[list, np.ndarray] | None = None  # last vrs of a batched get, indices
         self._fast_set: tuple[list, np.ndarray] | None = None
+        self._views: dict[tuple, np.ndarray] = {}
 
     @property
     def reals(self) -> np.ndarray:
@@ -107,12 +108,17 @@ class IwmSlave(Fmi2Slave):
         return np.array([self.declared[n].vr for n in names], dtype=np.intp)
 
     def real_view(self, names) -> np.ndarray:
-        """A view of :attr:`reals` over the named variables, which must have consecutive value
-        references in that order (the order of their declaration)."""
-        idx = self.real_index(names)
-        if len(idx) and not np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
-            raise ValueError(f"variables {list(names)[:3]}... are not declared consecutively")
-        return self.reals[idx[0] : idx[0] + len(idx)] if len(idx) else self.reals[:0]
+        """A view of :attr:`reals` over the named variables (a sequence, remembered per tuple of
+        names), which must have consecutive value references in that order (their declaration
+        order)."""
+        key = tuple(names)
+        found = self._views.get(key)
+        if found is None:
+            idx = self.real_index(key)
+            if len(idx) and not np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+                raise ValueError(f"variables {list(key)[:3]}... are not declared consecutively")
+            found = self._views[key] = self.reals[idx[0] : idx[0] + len(idx)] if len(idx) else self.reals[:0]
+        return found
 
     # -- declaration -------------------------------------------------------------------------
     def declare(

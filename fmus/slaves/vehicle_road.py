@@ -165,6 +165,7 @@ INPUTS: dict[str, tuple[str, str]] = {
 if (tuple(VERTICAL), tuple(VEHICLE)) != (VERTICAL_PARAMETERS, VEHICLE_PARAMETERS):
     raise ImportError("VehicleRoad's parameter tables disagree with fmus.models.vehicle's names")
 _OUTPUTS = tuple(f"{b}_{c}" for b in CORNER_OUTPUTS for c in CORNERS) + tuple(SCALAR_OUTPUTS)
+_CORNER_NAMES = {base: tuple(f"{base}_{c}" for c in CORNERS) for base in INPUTS}
 if _OUTPUTS != OUTPUT_NAMES:
     raise ImportError("VehicleRoad's outputs disagree with fmus.models.vehicle.OUTPUT_NAMES")
 
@@ -216,7 +217,7 @@ class VehicleRoad(IwmSlave):
         return vehicle_from_parameters({n: getattr(self, n) for n in names})
 
     def _inputs(self, base: str) -> np.ndarray:
-        return self.real_view([f"{base}_{c}" for c in CORNERS]).copy()
+        return self.real_view(_CORNER_NAMES[base]).copy()
 
     def setup_model(self):
         self.model = self._build()
