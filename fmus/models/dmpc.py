@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from scipy.linalg import schur, solve_sylvester
 
 from .control import LinearPlant, Measurement, SampledLaw, zoh
+from .jit import kernel
 from .vertical import LinearVerticalModel, VerticalParams, linear_model
 
 __all__ = [
@@ -56,6 +57,7 @@ __all__ = [
 ]
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+_OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum comparisons per solve
 CHECK_TERMINATION = 1
 
 
@@ -591,6 +593,107 @@ def _settings(params: DmpcParams) -> dict:
     )
 
 
+# -- the coordination's vector algebra, compiled (the QP solves stay OSQP calls) ------------------
+@kernel
+def _np_sum(a):
+    """Σ a in numpy's order (pairwise: eight partial sums from eight elements on, up to 128)."""
+    n = a.shape[0]
+    if n < 8:
+        total = 0.0
+        for i in range(n):
+            total += a[i]
+        return total
+    r0, r1, r2, r3, r4, r5, r6, r7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]
+    i = 8
+    while i < n - n % 8:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        total += a[i]
+        i += 1
+    return total
+
+
+@kernel
+def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l):
+    """J of a normalised plan: ``ũᵀHũ + 2 gᵀũ + free`` plus the soft-limit penalty of the worst
+    violation of each of the ``n_rows`` constrained outputs over its ``n_steps`` steps (the
+    arithmetic of :meth:`DmpcController.cost`)."""
+    j = np.dot(plan, np.dot(h, plan)) + np.dot(2.0 * g, plan) + free
+    z = z0 + np.dot(zu, plan)
+    if -1.0 <= z.min() and z.max() <= 1.0:  # no soft limit violated (the usual case): s = 0
+        return j + 0.0
+    s = np.empty(n_rows)
+    for r in range(n_rows):
+        worst = abs(z[r * n_steps])
+        for k in range(1, n_steps):
+            v = abs(z[r * n_steps + k])
+            if v > worst or math.isnan(v):
+                worst = v
+        s[r] = max(0.0, worst - 1.0)
+    return j + (np.dot(soft_q * s, s) + 2.0 * soft_l * _np_sum(s))
+
+
+@kernel
+def _coord_inputs(g, z0, h_off, z_off, u, nu, nr, qv, lv, uv):
+    """Every corner QP's data for one coordination iteration: linear term ``g_i + (H_off ũ)_i``
+    into ``qv[i, :nu]``, soft-row bounds ``1 - c_i`` into ``uv[i, nu:nu+nr]`` and ``-1 - c_i`` into
+    ``lv[i, nu+nr:nu+2nr]`` with ``c = z0 + Z_off ũ`` (the others' plans held)."""
+    q_all = g + np.dot(h_off, u)
+    c_all = z0 + np.dot(z_off, u)
+    for i in range(qv.shape[0]):
+        qv[i, :nu] = q_all[i * nu : (i + 1) * nu]
+        uv[i, nu : nu + nr] = 1.0 - c_all[i * nr : (i + 1) * nr]
+        lv[i, nu + nr : nu + 2 * nr] = -1.0 - c_all[i * nr : (i + 1) * nr]
+
+
+@kernel
+def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z0, free, n_rows,
+                n_steps, soft_q, soft_l, best, cand):  # fmt: skip
+    """The plans' move after the corners' QPs (OSQP's x in ``xv`` where ``okv``, else the current
+    plan kept): ``cand = clip(ũ + α(ũ* − ũ) + β(ũ − ũ_prev))``, or the safe convex step
+    ``ũ + a_safe (ũ* − ũ)`` if that raises J. Returns ``(J(cand), max |cand − ũ|, mask)``, bit i
+    of ``mask`` set where corner i's x was not finite (then treated as failed)."""
+    nu = n_steps
+    not_finite = 0
+    for i in range(xv.shape[0]):
+        if okv[i] != 0.0:
+            for k in range(nu):
+                if not math.isfinite(xv[i, k]):
+                    okv[i] = 0.0
+                    not_finite |= 1 << i
+                    break
+        for k in range(nu):
+            j = i * nu + k
+            if okv[i] != 0.0:
+                v = xv[i, k]
+                best[j] = -bound if v < -bound else (bound if v > bound else v)
+            else:
+                best[j] = u[j]
+    for j in range(u.shape[0]):
+        v = u[j] + alpha * (best[j] - u[j]) + beta * (u[j] - u_prev[j])
+        cand[j] = -bound if v < -bound else (bound if v > bound else v)
+    j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+    if j_c > j_u:
+        for j in range(u.shape[0]):
+            cand[j] = u[j] + a_safe * (best[j] - u[j])
+        j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+    residual = 0.0
+    for j in range(u.shape[0]):
+        d = abs(cand[j] - u[j])
+        if d > residual or math.isnan(d):
+            residual = d
+    return j_c, residual, not_finite
+
+
 class _SoftQp:
     """One OSQP problem over ``[ũ (nu), s (n_con)]``: cost ½ũᵀHũ + qᵀũ + ½ρ₂|s|² + ρ₁Σs,
     box ``|ũ| ≤ ū``, soft rows ``|G ũ + c| ≤ 1 + s_k`` (row blocks of N per slack), ``s ≥ 0``."""
@@ -628,6 +731,13 @@ class _SoftQp:
         if not all(hasattr(self._core, k) for k in ("update_data_vec", "solve", "info", "solution")):
             self._core = None
 
+    def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """Keep the data vectors in the given (contiguous) arrays from now on, e.g. rows of the
+        coordination's stacked arrays, which :func:`_coord_inputs` fills for every corner at once."""
+        for row, own in ((q, self.q), (l, self.l), (u, self.u)):
+            row[:] = own
+        self.q, self.l, self.u = q, l, u
+
     def solve(self, q: np.ndarray, c: np.ndarray) -> tuple[np.ndarray | None, int]:
         """Solve with linear term ``q`` and soft-row offsets ``c``; ``(ũ, iterations)``, ``ũ`` None
         if OSQP did not solve (then its primal restarts from zero, its duals are kept)."""
@@ -635,8 +745,22 @@ class _SoftQp:
         self.q[:nu] = q
         np.subtract(1.0, c, out=self.u[nu : nu + nr])
         np.subtract(-1.0, c, out=self.l[nu + nr : nu + 2 * nr])
+        x, iters = self.solve_prepared()
+        if x is not None and not math.isfinite(x[:nu].sum()):
+            self.restart()
+            x = None
+        return (None if x is None else x[:nu].clip(-self.bound, self.bound)), iters
+
+    def restart(self) -> None:
+        """Restart the primal from zero, keep the duals (re-growing them is what ADMM is slow at)."""
+        self.solver.warm_start(x=np.zeros(self.nu + self.ns))
+
+    def solve_prepared(self) -> tuple[np.ndarray | None, int]:
+        """Solve with the data vectors as they are; ``(OSQP's x, iterations)``, x None (and the
+        primal restarted) if OSQP did not solve. The caller checks x[:nu] is finite (else
+        :meth:`restart`) and clips it to the box."""
         if self._core is not None:
-            self._core.update_data_vec(q=self.q, l=self.l, u=self.u)
+            self._core.update_data_vec(self.q, self.l, self.u)  # positional: 0.6 µs less per call
             self._core.solve()
             info, x = self._core.info, self._core.solution.x
         else:
@@ -644,11 +768,10 @@ class _SoftQp:
             res = self.solver.solve(raise_error=False)
             info, x = res.info, res.x
         self.run_time += info.run_time
-        if info.status_val not in _OK or x is None or not math.isfinite(x[:nu].sum()):
-            # restart the primal from zero, keep the duals (re-growing them is what ADMM is slow at)
-            self.solver.warm_start(x=np.zeros(nu + self.ns))
+        if info.status_val not in _OK_VALUES or x is None:
+            self.restart()
             return None, int(info.iter)
-        return x[:nu].clip(-self.bound, self.bound), int(info.iter)
+        return x, int(info.iter)
 
 
 class DmpcController:
@@ -725,10 +848,18 @@ class DmpcController:
     def _corners(self) -> list[_SoftQp]:
         if self._corner_qps is None:
             pb = self.problem
-            self._corner_qps = [
+            self._corner_qps = qps = [
                 _SoftQp(pb.H[b, b], pb.Zu[z, b], pb.n_con, pb.N, pb.u_bound, self.params)
                 for b, z in zip(self._blocks, self._zrows, strict=True)
             ]
+            # every corner's data vectors as rows of three arrays, filled by one kernel call
+            self._qv = np.zeros((len(qps), len(qps[0].q)))
+            self._lv = np.zeros((len(qps), len(qps[0].l)))
+            self._uv = np.zeros((len(qps), len(qps[0].u)))
+            for i, qp in enumerate(qps):
+                qp.attach(self._qv[i], self._lv[i], self._uv[i])
+            self._xv = np.zeros((len(qps), qps[0].nu + qps[0].ns))
+            self._okv = np.zeros(len(qps))
         return self._corner_qps
 
     def _central(self) -> _SoftQp:
@@ -824,33 +955,40 @@ class DmpcController:
         z0 = pb.constraint_offset(x0, w)
         free = pb.free_cost(x0, w)
         u = start.copy()
-        u_prev = u
+        u_prev = u.copy()
+        cand = np.empty_like(u)
+        best = np.empty_like(u)
         alpha, beta, a_safe = self.relaxation, self.momentum, 1.0 / pb.M
+        soft = (float(self.params.soft_quadratic), float(self.params.soft_linear))
+        xv, okv, nu, nr = self._xv, self._okv, pb.N, pb.n_con * pb.N
         failures = qp_iter = 0
         residual, done = 0.0, 0
-        j_u = self._cost_fast(u, g, z0, free)
+        j_u = _coord_cost(u, pb.H, g, pb.Zu, z0, free, pb.M * pb.n_con, pb.N, *soft)
         for it in range(1, iterations + 1):
             done = it
             # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
             # trajectories, and through their effect on i's soft-constrained outputs
-            q_all = g + self._h_off @ u
-            c_all = z0 + self._z_off @ u
-            best = u.copy()
-            for b, z, qp in zip(self._blocks, self._zrows, qps, strict=True):
-                ui, n_it = qp.solve(q_all[b], c_all[z])
+            _coord_inputs(g, z0, self._h_off, self._z_off, u, nu, nr, self._qv, self._lv, self._uv)
+            for i, qp in enumerate(qps):
+                x, n_it = qp.solve_prepared()
                 qp_iter += n_it
-                if ui is None:  # safe action for this corner: keep its current plan
+                if x is None:  # safe action for this corner: keep its current plan
                     failures += 1
+                    okv[i] = 0.0
                 else:
-                    best[b] = ui
-            cand = np.clip(u + alpha * (best - u) + beta * (u - u_prev), -pb.u_bound, pb.u_bound)
-            j_c = self._cost_fast(cand, g, z0, free)
-            if j_c > j_u:
-                cand = u + a_safe * (best - u)
-                j_c = self._cost_fast(cand, g, z0, free)
-            residual = float(np.max(np.abs(cand - u)))
+                    xv[i] = x
+                    okv[i] = 1.0
+            j_c, residual, not_finite = _coord_step(
+                u, u_prev, xv, okv, alpha, beta, a_safe, pb.u_bound, j_u, pb.H, g, pb.Zu, z0, free,
+                pb.M * pb.n_con, pb.N, *soft, best, cand,
+            )  # fmt: skip
+            if not_finite:  # OSQP "solved" to a non-finite x: a failure, that corner keeps its plan
+                for i, qp in enumerate(qps):
+                    if not_finite >> i & 1:
+                        qp.restart()
+                        failures += 1
             decrease = j_u - j_c
-            u_prev, u, j_u = u, cand, j_c
+            u_prev, u, cand, j_u = u, cand, u_prev, j_c
             if decrease <= self.params.coord_tol * abs(j_c):  # converged: the cost stopped falling
                 break
         self.qp_failures += failures
