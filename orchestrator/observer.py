@@ -46,6 +46,7 @@ class Observer:
         self.every = 1
         self.units: dict[str, str] = {}
         self._groups: list = []
+        self._from_master: tuple[np.ndarray, np.ndarray] | None = None
         self._rows: list[np.ndarray] = []
         self._times: list[float] = []
         self._execution = None
@@ -87,22 +88,39 @@ class Observer:
         self.signals = [f"{c}.{n}" for c, names in groups.items() for n in names]
         self._group_names = groups
         self._groups = []
+        self._from_master = None
         self.every = 1 if self.interval is None else execution._whole(self.interval, "recording interval")
         self._execution = execution
         self._rows, self._times = [], []
 
     def sample(self, t: float) -> None:
-        """Record the current values (after initialization: one batched get per instance)."""
-        if not self._groups:
+        """Record the current values (after initialization). A connected output is taken from
+        the master's output vector, which holds it since the unit's own step (the same value a
+        get would return now); the others with one batched get per instance."""
+        if self._from_master is None:
             ex = self._execution
+            connected = getattr(ex, "_out_index", {})
+            pos, idx, i = [], [], 0
             for comp, names in self._group_names.items():
-                self._groups.append((ex.slaves[comp], ex.slaves[comp].real_buffer(names)))
+                rest = []
+                for name in names:
+                    if (comp, name) in connected:
+                        pos.append(i)
+                        idx.append(connected[(comp, name)])
+                    else:
+                        rest.append((i, name))
+                    i += 1
+                if rest:
+                    buf = ex.slaves[comp].real_buffer([name for _, name in rest])
+                    self._groups.append((ex.slaves[comp], buf, np.array([j for j, _ in rest], dtype=np.intp)))
+            self._from_master = (np.array(pos, dtype=np.intp), np.array(idx, dtype=np.intp))
         row = np.empty(len(self.signals))
-        i = 0
-        for slave, buf in self._groups:
+        pos, idx = self._from_master
+        if len(pos):
+            row[pos] = self._execution.g[idx]
+        for slave, buf, at in self._groups:
             slave.get(buf, t)
-            row[i : i + len(buf)] = buf.values
-            i += len(buf)
+            row[at] = buf.values
         self._rows.append(row)
         self._times.append(t)
 

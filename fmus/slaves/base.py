@@ -91,8 +91,8 @@ class IwmSlave(Fmi2Slave):
         self._reals: list | np.ndarray = []  # by value reference; an array once declaring is done
         self._buffered: set[int] = set()  # value references of the buffer's Real inputs/outputs/locals
         self._outputs: set[int] = set()
-        self._fast_get: tuple[list, np.ndarray] | None = None  # last vrs of a batched get, indices
-        self._fast_set: tuple[list, np.ndarray] | None = None
+        self._fast_get: tuple | None = None  # last batched get: (vrs, indices, any output)
+        self._fast_set: tuple | None = None
         self._views: dict[tuple, np.ndarray] = {}
 
     @property
@@ -284,25 +284,26 @@ class IwmSlave(Fmi2Slave):
         return True
 
     # pythonfmu raises on unknown value references or wrong types; keep that inside this layer.
-    def _indices(self, vrs, cached, outputs_only: bool):
-        """Buffer indices of ``vrs`` if every one is a buffered Real (inputs only for a set),
-        reusing the last call's when the list is the same; else None (the per-variable path)."""
+    def _indices(self, vrs, cached, inputs_only: bool):
+        """``(vrs, buffer indices, whether any is an output)`` if every value reference is a
+        buffered Real (inputs only for a set), reusing the last call's entry when the list is the
+        same (a master passes the same list every step); else None (the per-variable path)."""
         if cached is not None and cached[0] == vrs:
-            return cached[1]
-        wanted = self._buffered if not outputs_only else self._buffered - self._outputs
+            return cached
+        wanted = self._buffered - self._outputs if inputs_only else self._buffered
         if not all(type(v) is int and v in wanted for v in vrs):
             return None
-        return np.array(vrs, dtype=np.intp)
+        return (list(vrs), np.array(vrs, dtype=np.intp), not self._outputs.isdisjoint(vrs))
 
     def get_real(self, vrs):
-        idx = self._indices(vrs, self._fast_get, False)
-        if idx is not None:
-            self._fast_get = (vrs, idx)
-            if self.failure is None and self._stale and not self._outputs.isdisjoint(vrs):
+        entry = self._indices(vrs, self._fast_get, False)
+        if entry is not None:
+            self._fast_get = entry
+            if self._stale and entry[2] and self.failure is None:
                 self._refresh()
             if self.failure is not None:
                 return [math.nan if v in self._outputs else float(self.reals[v]) for v in vrs]
-            return self.reals.take(idx).tolist()
+            return self.reals.take(entry[1]).tolist()
         try:
             return super().get_real(vrs)
         except Exception as exc:  # noqa: BLE001
@@ -310,12 +311,12 @@ class IwmSlave(Fmi2Slave):
             return [math.nan] * len(vrs)
 
     def set_real(self, vrs, values):
-        idx = self._indices(vrs, self._fast_set, True)
-        if idx is not None:
-            self._fast_set = (vrs, idx)
+        entry = self._indices(vrs, self._fast_set, True)
+        if entry is not None:
+            self._fast_set = entry
             vals = np.array(values, dtype=float)
-            if np.isfinite(vals).all():
-                self.reals[idx] = vals
+            if math.isfinite(vals.sum()):  # (an overflowing sum takes the per-variable path: same result)
+                self.reals[entry[1]] = vals
                 self._stale = True
                 return
         try:  # a non-finite value or a parameter: one variable at a time, with the messages
