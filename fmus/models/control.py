@@ -208,10 +208,13 @@ class SampledController:
         self.output = np.zeros(n_out)
         self.samples = 0
 
-    def advance(self, t: float, h: float, meas: Measurement) -> bool:
-        """Advance over ``[t, t + h)``; True if a sample was taken."""
+    def advance(self, t: float, h: float, meas: Measurement | Callable[[], Measurement]) -> bool:
+        """Advance over ``[t, t + h)``; True if a sample was taken. ``meas`` may be a callable
+        returning the measurement, then called only when a sample is due."""
         if not self.clock.due(t, h):
             return False
+        if not isinstance(meas, Measurement):
+            meas = meas()
         out = np.asarray(self.law.control(meas, h), dtype=float)
         # never hand a non-finite force to the vehicle (the laws do not produce one; belt and braces)
         self.output = np.where(np.isfinite(out), out, 0.0)

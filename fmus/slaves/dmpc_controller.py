@@ -114,7 +114,9 @@ class DmpcController(IwmSlave):
         self.sampler = SampledController(law.law, law.period)
 
     def step(self, current_time, step_size):
-        meas = Measurement.from_signals(lambda name: getattr(self, name))
+        def meas():  # built only when a sample is due
+            return Measurement.from_signals(lambda name: getattr(self, name))
+
         if self.sampler.advance(current_time, step_size, meas):
             last = self.controller.last
             for c, f in zip(CORNERS, self.sampler.output, strict=True):

@@ -58,7 +58,9 @@ class PidController(IwmSlave):
         self.sampler = SampledController(law.law, law.period)
 
     def step(self, current_time, step_size):
-        meas = Measurement.from_signals(lambda name: getattr(self, name))
+        def meas():  # built only when a sample is due
+            return Measurement.from_signals(lambda name: getattr(self, name))
+
         if self.sampler.advance(current_time, step_size, meas):
             for c, f in zip(CORNERS, self.sampler.output, strict=True):
                 setattr(self, f"f_act_{c}", float(f))

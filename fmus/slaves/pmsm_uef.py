@@ -66,6 +66,7 @@ OUTPUTS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "clamped": ("1", "1 when |ecc| >= air_gap (force held at its value at the air gap), else 0", ("ecc",)),
 }
 INPUTS = ("ecc", "i_a", "i_b", "i_c", "theta_e")
+_OUTPUT_NAMES = tuple(OUTPUTS)
 
 
 class PmsmUef(IwmSlave):
@@ -121,9 +122,14 @@ class PmsmUef(IwmSlave):
                 model = self._build()
             except (TypeError, ValueError):
                 return  # reported when leaving initialization mode
-        out = model.evaluate(self.ecc, self.i_a, self.i_b, self.i_c, self.theta_e)
-        self.force, self.stiffness, self.force_x, self.eps = out.force, out.stiffness, out.force_x, out.eps
-        self.clamped = 1.0 if out.clamped else 0.0
+        out = model.evaluate(*self.real_view(INPUTS).tolist())
+        self.real_view(_OUTPUT_NAMES)[:] = (
+            out.force,
+            out.stiffness,
+            out.force_x,
+            out.eps,
+            float(out.clamped),
+        )
 
     def step(self, current_time, step_size):
         pass  # no state: the outputs are algebraic in the inputs
