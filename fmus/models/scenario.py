@@ -30,7 +30,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .jit import elementwise, kernel
+
 __all__ = [
+    "interp1",
     "CONSTANT_SETTLE",
     "FISHHOOK_AMPLITUDE",
     "FISHHOOK_STEER_RATE",
@@ -207,13 +210,21 @@ class Scenario:
             + self.v_end * np.maximum(t - t1, 0.0)
         )
 
+    @property
+    def steer_table(self) -> np.ndarray:
+        """(2, K) knots (s) and steer angles (rad) of the piecewise-linear δ(t) (:func:`interp1`);
+        (2, 0) unless kind 'fishhook'."""
+        if self.kind != "fishhook":
+            return np.zeros((2, 0))
+        return np.array(self._steer_knots(), dtype=float)
+
     def steer(self, t) -> np.ndarray:
         """Front-wheel steer angle δ(t), rad, positive left (0 unless kind 'fishhook')."""
         t = _times(t)
         if self.kind != "fishhook":
             return np.zeros_like(t)
-        tk, vk = self._steer_knots()
-        return np.interp(t, tk, vk)
+        table = self.steer_table
+        return elementwise(lambda x: interp1(x, table[0], table[1]), 1, t)
 
     def analysis_window(self) -> tuple[float, float]:
         """(t0, t1) in s of the RMS metrics window (rules in the module docstring)."""
@@ -222,6 +233,34 @@ class Scenario:
         if self.kind == "ramp":
             return (self.pre_time, self.pre_time + self.ramp_time + self.hold_time)
         return (self.steer_start, self.duration)
+
+
+@kernel
+def interp1(x, xp, fp):
+    """Piecewise-linear interpolation of the knots ``(xp, fp)`` at ``x`` (the end values held
+    outside), with numpy.interp's arithmetic: ``slope·(x − xp[j]) + fp[j]`` on ``[xp[j], xp[j+1])``,
+    ``fp[j]`` at a knot. An empty table gives 0."""
+    n = xp.shape[0]
+    if n == 0:
+        return 0.0
+    if math.isnan(x):
+        return x
+    if x < xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    j = 0
+    while j + 1 < n and xp[j + 1] <= x:
+        j += 1
+    if xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    y = slope * (x - xp[j]) + fp[j]
+    if math.isnan(y):
+        y = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(y) and fp[j] == fp[j + 1]:
+            y = fp[j]
+    return y
 
 
 def _times(t) -> np.ndarray:

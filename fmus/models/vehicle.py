@@ -32,7 +32,7 @@ import numpy as np
 
 from .jit import kernel, view
 from .road import RoadProfile, RoadSpec, corner_road, road_from_parameters, road_to_parameters
-from .scenario import Scenario, scenario_from_parameters, scenario_to_parameters
+from .scenario import Scenario, interp1, scenario_from_parameters, scenario_to_parameters
 from .tyre import MagicFormula, mf_forces, rolling_moment, slip_rates
 from .vertical import (
     COORDINATES,
@@ -315,11 +315,14 @@ def _linear_uef(x, f0, k, ecc0, out):
 
 
 @kernel
-def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, mp, mc_, mv, road, work, seen, diag):
+def _advance(
+    x, t, n, dt, torque, f_act, f0, ku, ecc0, st_t, st_v, cv, cm, tk, mp, mc_, mv, road, work, seen, diag
+):
     """``n`` RK4 sub-steps of ``dt`` (s) of :func:`_rhs` from ``x`` (in place), the UEF from
-    :func:`_linear_uef` at every stage (f0 N, ku N/m, ecc0 m); ``steer`` (3n,) the steer at the
-    start, middle and end of each sub-step (rad). ``work`` (6, 41) scratch; ``seen`` (4,) set to 1
-    where ``|ecc| >= gap`` after a sub-step. Returns a status code of :func:`_rhs`, or
+    :func:`_linear_uef` at every stage (f0 N, ku N/m, ecc0 m), from time ``t`` (s); the steer
+    (rad) at the start, middle and end of each sub-step from the scenario's table ``st_t``,
+    ``st_v`` (:attr:`Scenario.steer_table`, empty: straight on). ``work`` (6·41,) scratch;
+    ``seen`` (4,) set to 1 where ``|ecc| >= gap`` after a sub-step. Returns a status code of :func:`_rhs`, or
     ``_BAD_INPUT`` (torque or f_act not finite), ``_NOT_FINITE`` (the state became non-finite),
     ``_OUT_OF_RANGE`` (beyond :data:`MAX_BODY_ANGLE` or :data:`MAX_SUSPENSION_DEFLECTION`)."""
     for i in range(4):
@@ -335,24 +338,26 @@ def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, mp, mc_, 
     u, fu = work[5 * _N : 5 * _N + 15], work[5 * _N + 15 : 5 * _N + 19]
     gap = cv[_C_GAP]
     for j in range(n):
+        t_k = t + j * dt
         half = 0.5 * dt
+        d0, d1, d2 = interp1(t_k, st_t, st_v), interp1(t_k + half, st_t, st_v), interp1(t_k + dt, st_t, st_v)
         _linear_uef(x, f0, ku, ecc0, fu)
-        st = _rhs(x, torque, f_act, fu, steer[3 * j], cv, cm, tk, mp, mc_, mv, road, k1, u, diag)
+        st = _rhs(x, torque, f_act, fu, d0, cv, cm, tk, mp, mc_, mv, road, k1, u, diag)
         if st != _OK:
             return st
         _stage(x, half, k1, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, mp, mc_, mv, road, k2, u, diag)
+        st = _rhs(xs, torque, f_act, fu, d1, cv, cm, tk, mp, mc_, mv, road, k2, u, diag)
         if st != _OK:
             return st
         _stage(x, half, k2, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 1], cv, cm, tk, mp, mc_, mv, road, k3, u, diag)
+        st = _rhs(xs, torque, f_act, fu, d1, cv, cm, tk, mp, mc_, mv, road, k3, u, diag)
         if st != _OK:
             return st
         _stage(x, dt, k3, xs)
         _linear_uef(xs, f0, ku, ecc0, fu)
-        st = _rhs(xs, torque, f_act, fu, steer[3 * j + 2], cv, cm, tk, mp, mc_, mv, road, k4, u, diag)
+        st = _rhs(xs, torque, f_act, fu, d2, cv, cm, tk, mp, mc_, mv, road, k4, u, diag)
         if st != _OK:
             return st
         _rk4_update(x, dt, k1, k2, k3, k4)
@@ -372,9 +377,11 @@ def _advance(x, n, dt, torque, f_act, f0, ku, ecc0, steer, cv, cm, tk, mp, mc_, 
 
 
 @kernel
-def _outputs(x, f_act, f_uef, delta, seen, cv, cm, tk, mp, mc_, mv, road, work, diag, out):
+def _outputs(x, f_act, f_uef, t, st_t, st_v, seen, cv, cm, tk, mp, mc_, mv, road, work, diag, out):
     """Every output of :data:`OUTPUT_NAMES` but ``v_ref`` into ``out`` (SI units), from the state,
-    f_act (N) and the UEF (N) (only ``az`` and ``rcf`` depend on them). Returns a status code."""
+    f_act (N) and the UEF (N) (only ``az`` and ``rcf`` depend on them), at time ``t`` (s; the steer
+    from the table ``st_t``, ``st_v``). Returns a status code."""
+    delta = interp1(t, st_t, st_v)
     d, u, torque = work[0:_N], work[5 * _N : 5 * _N + 15], work[5 * _N + 15 : 5 * _N + 19]
     for i in range(4):
         torque[i] = 0.0
@@ -616,8 +623,8 @@ class Vehicle:
         self._scratch = view(np.zeros(_N_D))
         self._u = view(np.zeros(15))
         self._zeros = np.zeros(4)
-        self._no_steer: dict[int, np.ndarray] = {}
         self._v_const = scenario.constant_speed
+        self._steer_table = tuple(view(np.ascontiguousarray(row)) for row in scenario.steer_table)
         self._stored = False
         self.reset()
 
@@ -742,29 +749,19 @@ class Vehicle:
         torque, f_act = _vector4(torque), _vector4(f_act)
         n = max(1, math.ceil(h / self.params.h_max - 1e-9))
         dt = h / n
-        if self._steered:
-            times = []
-            for k in range(n):
-                tk = t + k * dt
-                times += [tk, tk + 0.5 * dt, tk + dt]
-            steer = np.asarray(self.scenario.steer(np.array(times)), dtype=float)
-        else:
-            steer = self._no_steer.get(n)
-            if steer is None:
-                steer = self._no_steer[n] = np.zeros(3 * n)
         x = self.x.copy()
         seen = np.zeros(4)
         if uef is None or isinstance(uef, LinearUef):
             law = LinearUef(self._zeros, self._zeros, self._zeros) if uef is None else uef
-            vectors = (torque, f_act, _vector4(law.f0), _vector4(law.k), _vector4(law.ecc0), steer)
+            vectors = (torque, f_act, _vector4(law.f0), _vector4(law.k), _vector4(law.ecc0))
             status = _advance(
-                view(x), n, dt, *(view(a) for a in vectors), *self._consts, self._work, view(seen),
-                self._scratch,
+                view(x), float(t), n, dt, *(view(a) for a in vectors), *self._steer_table, *self._consts,
+                self._work, view(seen), self._scratch,
             )  # fmt: skip
         elif not (np.all(np.isfinite(torque)) and np.all(np.isfinite(f_act))):
             status = _BAD_INPUT
         else:
-            status = self._advance_callable(x, t, n, dt, torque, f_act, uef, steer, seen)
+            status = self._advance_callable(x, t, n, dt, torque, f_act, uef, seen)
             if status == _OK:
                 self._check_validity(x, t + h)
         if status == _OUT_OF_RANGE:
@@ -775,7 +772,7 @@ class Vehicle:
         self.t = t + h
         self._contact_seen = seen != 0.0
 
-    def _advance_callable(self, x, t, n, dt, torque, f_act, uef, steer, seen) -> int:
+    def _advance_callable(self, x, t, n, dt, torque, f_act, uef, seen) -> int:
         """:func:`_advance` with the UEF from a Python callable at every stage (the reference's
         exact coupling): the same kernels, the stage loop in Python."""
         work = np.zeros((5, _N))
@@ -798,7 +795,7 @@ class Vehicle:
                     _stage(xv, c, src, xs)
                     state, sv = work[4], xs
                 f_uef = np.ascontiguousarray(uef(tau, state[_ZS] - state[_ZR]), dtype=float).reshape(4)
-                delta = steer[3 * j + (0 if ki == 0 else 1 if ki < 3 else 2)]
+                delta = interp1(tau, *self._steer_table)
                 status = _rhs(sv, tv, fv, view(f_uef), delta, *self._consts, dst, u, self._scratch)
                 if status != _OK:
                     return status
@@ -839,7 +836,8 @@ class Vehicle:
         else:
             f_uef = np.ascontiguousarray(uef(self.t, x[_ZS] - x[_ZR]), dtype=float).reshape(4)
         status = _outputs(
-            view(x), view(f_act), view(f_uef), self._steer(self.t), view(self._contact_seen.astype(float)),
+            view(x), view(f_act), view(f_uef), float(self.t), *self._steer_table,
+            view(self._contact_seen.astype(float)),
             *self._consts, self._work, self._diag_view, view(out),
         )  # fmt: skip
         if status != _OK:
