@@ -54,19 +54,21 @@ def _time_fmu() -> tuple[float, float]:
     fmu.exitInitializationMode()
     ins = [vr[n] for n in ("v_ref", "vx", "omega")]
     outs = [vr[n] for n in ("torque", "i_a", "i_b", "i_c", "theta_e", "i_d", "i_q", "u_d", "u_q")]
+    fmu.setReal(ins, [0.0, 0.0, 0.0])
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
     in_step = 0.0
     start = time.perf_counter()
-    for k in range(STEPS):
+    for k in range(1, STEPS):
         t, v_ref, vx, omega = _inputs(k)
         fmu.setReal(ins, [v_ref, vx, omega])
         s = time.perf_counter()
         fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
         in_step += time.perf_counter() - s
         fmu.getReal(outs)
-    total = (time.perf_counter() - start) / STEPS
+    total = (time.perf_counter() - start) / (STEPS - 1)
     fmu.terminate()
     fmu.freeInstance()
-    return total, in_step / STEPS
+    return total, in_step / (STEPS - 1)
 
 
 def main() -> None:

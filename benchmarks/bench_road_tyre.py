@@ -1,8 +1,9 @@
 """Hot paths of the road and tyre models, per call for 4 wheels (``python -m benchmarks road_tyre``).
 
 The vehicle calls them at every Runge–Kutta stage: ~16 000 calls per simulated second at
-0.25 ms RK4 steps, so the last column is the cost per simulated second. The numpy kernel of
-``tyre_forces`` on 4 wheels is timed side by side with the scalar kernel it uses by default.
+0.25 ms RK4 steps, so the last column is the cost per simulated second. These are the public
+array functions (a kernel call per wheel from Python); inside the vehicle the same kernels run
+compiled without those calls (``bench_vehicle``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import timeit
 import numpy as np
 
 from fmus.models.road import RoadProfile, RoadSpec
-from fmus.models.tyre import MagicFormula, _forces_numpy, slip, transient_slip_rates, tyre_forces
+from fmus.models.tyre import MagicFormula, slip, transient_slip_rates, tyre_forces
 
 CALLS_PER_SIM_SECOND = 16_000
 
@@ -36,8 +37,7 @@ def main() -> None:
 
     rows = [
         ("RoadProfile.corner_heights", _time(lambda: road.corner_heights(next(s), wheelbase))),
-        ("tyre_forces (4 wheels, scalar kernel)", _time(lambda: tyre_forces(kappa, alpha, fz, mf))),
-        ("tyre_forces (4 wheels, numpy kernel)", _time(lambda: _forces_numpy(kappa, alpha, fz, mf))),
+        ("tyre_forces (4 wheels)", _time(lambda: tyre_forces(kappa, alpha, fz, mf))),
         ("slip (4 wheels)", _time(lambda: slip(vx, vy, omega, 0.3))),
         (
             "transient_slip_rates (4 wheels)",
@@ -47,8 +47,6 @@ def main() -> None:
     print(f"{'call':42s} {'µs/call':>9s} {'ms per simulated s':>19s}")
     for name, t in rows:
         print(f"{name:42s} {t * 1e6:9.2f} {t * CALLS_PER_SIM_SECOND * 1e3:19.1f}")
-    ratio = rows[2][1] / rows[1][1]
-    print(f"numpy / scalar tyre kernel on 4 wheels: {ratio:.2f}x")
     build = _time(lambda: RoadProfile(RoadSpec()), number=3, repeat=3)
     print(f"RoadProfile(RoadSpec()) build (300 m, 0.02 m grid): {build * 1e3:.1f} ms")
 
