@@ -260,3 +260,11 @@ def test_cache_root_default_and_override(monkeypatch, tmp_path):
     assert bundle.cache_root() == tmp_path / "xdg" / "iwm-cosim"
     monkeypatch.setenv("IWM_COSIM_CACHE_DIR", str(tmp_path / "mine"))
     assert bundle.cache_root() == tmp_path / "mine"
+
+
+def test_fmus_require_the_compiler():
+    import zipfile
+
+    for name in ("VehicleRoad", "DpccDrive", "PmsmUef", "DmpcController", "PidController"):
+        text = zipfile.ZipFile(built_fmu(name)).read("resources/requirements.txt").decode()
+        assert "numba" in text and "llvmlite" in text, name
