@@ -38,7 +38,10 @@ def cache_root() -> Path:
     if sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
         return Path(os.environ["LOCALAPPDATA"]) / "iwm-cosim"
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "iwm-cosim"
+    root = Path(base) / "iwm-cosim"
+    if not root.is_absolute():  # no home folder known: do not write beside the working directory
+        raise OSError(f"no absolute cache folder ({root}); set IWM_COSIM_CACHE_DIR")
+    return root
 
 
 def _sources(folder: Path) -> dict[str, int]:
@@ -64,7 +67,7 @@ def relocate(name: str, path: list[str]) -> list[str]:
     folder cannot be used."""
     source = Path(path[0])
     try:
-        expected = _sources(source)
+        expected = _sources(source)  # (cache_root may raise OSError too: handled below)
         folder = cache_root() / "fmu"
         target = folder / name
         if not _installed(target, expected):
