@@ -35,6 +35,7 @@ from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real
 
+from ..models import jit
 from .units import UNITS, base_unit_exponents
 
 __all__ = ["IwmSlave", "Var"]
@@ -264,6 +265,9 @@ class IwmSlave(Fmi2Slave):
         self._stale = True
 
     def exit_initialization_mode(self):
+        if not jit.COMPILED and not jit.pure_requested() and not getattr(jit._LOG, "iwm_fmi_warned", False):
+            jit._LOG.iwm_fmi_warned = True  # once per process, through the FMI logger too
+            self.log(f"compiled physics unavailable: {jit.REASON}", Fmi2Status.warning)
         try:
             self.setup_model()
         except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
