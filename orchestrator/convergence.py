@@ -55,6 +55,7 @@ def reference_run(
     with prepared(
         ssp, variant=variant, scenario=scenario, overrides=overrides, stop_time=stop_time, emc=emc
     ) as prep:
+        prep.require_window("monolithic reference")
         ex, scen = prep.execution, prep.scenario
         params = {name: ex.parameter_values(name) for name in ex.fmus}
         controller = None

@@ -1,5 +1,5 @@
 """Generate the project's SSP sources in ``ssp/`` from the FMUs' modelDescriptions and the
-wiring rules of DESIGN.md (``python -m orchestrator.sspgen [--fmus build/fmus] [--out ssp]``).
+wiring rules of docs/design.md §4 (``python -m orchestrator.sspgen [--fmus build/fmus] [--out ssp]``).
 
 What it writes (deterministic bytes, so the committed files can be checked for staleness):
 
@@ -78,7 +78,7 @@ class _Fmu:
         v = self.variables.get(name)
         if v is None or v.causality != causality:
             raise GenerationError(
-                f"{self.model}.fmu has no {causality} {name!r} (DESIGN.md's wiring needs it)"
+                f"{self.model}.fmu has no {causality} {name!r} (the wiring of docs/design.md §4 needs it)"
             )
         return name
 

@@ -405,7 +405,7 @@ def test_flux_linkage_comes_from_the_motor_model():
     assert P.psi_f == motor.flux_linkage()
     assert P.pole_pairs == motor.MotorGeometry().pole_pairs == 23
     assert P.kt == pytest.approx(1.5 * 23 * P.psi_f)
-    assert 0.05 < P.psi_f < 0.08  # DESIGN.md: about 0.0635 Wb from Table A1
+    assert 0.05 < P.psi_f < 0.08  # docs/design.md §11: about 0.0635 Wb from Table A1
 
 
 def test_bad_parameters_and_calls_raise():

@@ -82,7 +82,7 @@ def test_winding_factor_matches_the_closed_form(slots, pole_pairs):
 
 
 def test_table_a1_winding_factor():
-    # DESIGN.md quotes ≈ 0.955: that is the distribution factor; the pitch factor of the tooth
+    # docs/design.md quotes ≈ 0.955: that is the distribution factor; the pitch factor of the tooth
     # coil (162° electrical) brings the winding factor to 0.944
     w = winding()
     assert w.distribution_factor == pytest.approx(0.9551, abs=1e-4)
@@ -200,7 +200,7 @@ def test_flux_linkage_value_and_torque_constant():
     # the slotless value is the textbook ψ = N_ph·k_w·(2/p)·L·Rs·B1
     closed = w.series_turns * w.winding_factor * 2 / G.pole_pairs * G.axial_length * G.r_stator * abs(b_r[0])
     assert flux_linkage(slotting=False) == pytest.approx(closed, rel=1e-12)
-    assert psi == pytest.approx(0.0635, rel=0.05)  # DESIGN.md's independent estimate
+    assert psi == pytest.approx(0.0635, rel=0.05)  # docs/design.md's independent estimate
     assert motor.torque_constant() == pytest.approx(1.5 * 23 * psi)
 
 

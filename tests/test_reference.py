@@ -25,7 +25,7 @@ def archive(tmp_path_factory):
 
 @pytest.mark.slow
 def test_reference_agrees_with_itself_at_half_its_step(archive):
-    common = dict(variant="Passive", scenario="const_20", stop_time=0.4)
+    common = dict(variant="Passive", scenario="const_20", stop_time=1.4)  # RMS window 1-1.4 s
     coarse = reference_run(archive, step=1e-4, **common)
     fine = reference_run(archive, step=5e-5, **common)
     err = relative_errors(coarse["metrics"], fine["metrics"])
@@ -34,12 +34,12 @@ def test_reference_agrees_with_itself_at_half_its_step(archive):
     # and the recording has the orchestrator's columns, units and sample times
     df = coarse["recording"]
     assert df.attrs["units"]["vehicle.ecc_fl"] == "m" and df.attrs["units"]["uef_fl.force"] == "N"
-    np.testing.assert_allclose(df.index.to_numpy(), np.arange(401) * 1e-3, atol=1e-12)
+    np.testing.assert_allclose(df.index.to_numpy(), np.arange(1401) * 1e-3, atol=1e-12)
 
 
 @pytest.mark.slow
 def test_reference_couples_the_uef_and_the_emc_switch_removes_it(archive):
-    common = dict(variant="Passive", scenario="const_20", stop_time=0.3)
+    common = dict(variant="Passive", scenario="const_20", stop_time=1.3)  # RMS window 1-1.3 s
     on = reference_run(archive, **common)
     off = reference_run(archive, emc=False, **common)
     # the UEF softens the bearing: more eccentricity with EMC, and the UEF is computed either way

@@ -183,7 +183,7 @@ def test_small_eccentricity_slope_matches_the_uniform_field_limit(model):
 
 
 def test_reference_numbers_of_design(model):
-    # DESIGN.md, independent calculation: ≈ 2.25 MN/m at zero current near zero eccentricity, and
+    # docs/design.md §12, independent calculation: ≈ 2.25 MN/m at zero current near zero eccentricity, and
     # F(0.8 mm) ≈ 1.11 × the linear extrapolation, F ∝ ε/(1 − ε²)^1.5
     k0 = np.mean([model.evaluate(0.0, 0, 0, 0, th).stiffness for th in THETAS])
     assert k0 == pytest.approx(2.25e6, rel=0.08)
@@ -213,7 +213,7 @@ def test_rotating_force_at_twice_the_electrical_frequency_is_proportional_to_cur
         per_ampere.append(abs(spectrum[2]) / current)
     # linear in current; the armature's own 23rd × 24th harmonics add a quadrature term ∝ I²
     np.testing.assert_allclose(per_ampere, per_ampere[0], rtol=0.03)
-    assert 1.2 < per_ampere[0] < 2.5  # N/A; DESIGN.md's independent estimate ≈ 1.6
+    assert 1.2 < per_ampere[0] < 2.5  # N/A; docs/design.md's independent estimate ≈ 1.6
 
 
 def test_odd_part_in_current_is_exactly_linear(full):

@@ -124,7 +124,7 @@ def test_free_decay_matches_linearised_eigenfrequencies():
 
 @pytest.mark.slow
 def test_passive_ride_at_20_m_s_class_b_road():
-    """10 s at 20 m/s on class B, no UEF, no active force: DESIGN's reference magnitudes."""
+    """10 s at 20 m/s on class B, no UEF, no active force: docs/design.md §12's reference magnitudes."""
     veh = Vehicle(P, RoadProfile(RoadSpec(road_class="B", seed=1)), constant(20.0, 10.0))
     rec = []
     for k in range(10000):
@@ -138,9 +138,9 @@ def test_passive_ride_at_20_m_s_class_b_road():
         f"passive 20 m/s fl: bva {bva:.3f} m/s2, sd {sd * 100:.3f} cm, tdl {tdl:.1f} N, re {re * 1e3:.4f} mm"
     )
     assert 0.45 <= bva <= 0.75
-    assert 0.62e-2 / 1.5 <= sd <= 0.62e-2 * 1.5  # DESIGN: 0.62 cm
-    assert 436 / 1.5 <= tdl <= 436 * 1.5  # DESIGN: 436 N
-    assert 0.072e-3 / 1.5 <= re <= 0.072e-3 * 1.5  # DESIGN: 0.072 mm without UEF
+    assert 0.62e-2 / 1.5 <= sd <= 0.62e-2 * 1.5  # docs/design.md §12: 0.62 cm
+    assert 436 / 1.5 <= tdl <= 436 * 1.5  # docs/design.md §12: 436 N
+    assert 0.072e-3 / 1.5 <= re <= 0.072e-3 * 1.5  # docs/design.md §12: 0.072 mm without UEF
     assert np.all(np.abs(r[w, 5] - 20.0) < 0.05) and r[:, 6].max() == 0
 
 

@@ -68,7 +68,7 @@ def test_static_loads_balance_weight_and_moment():
     assert np.sum(s.suspension) == pytest.approx(P.m_c * P.g, rel=1e-12)
     # moments of the sprung weight's supports about the CG vanish
     assert P.lever_theta @ s.suspension == pytest.approx(0.0, abs=1e-9)
-    # DESIGN: static bearing load about 2.2 kN front, 1.8 kN rear
+    # docs/design.md §11: static bearing load about 2.2 kN front, 1.8 kN rear
     assert s.bearing[0] == pytest.approx(2.2e3, rel=0.03) and s.bearing[2] == pytest.approx(1.8e3, rel=0.03)
 
 
@@ -256,7 +256,7 @@ def test_output_matrices(x, u, w):
 
 
 def test_eigenfrequencies_against_closed_forms():
-    assert 100 < freqs_hz(LM.A)[-1] < 106  # DESIGN: ~103 Hz with the dampers
+    assert 100 < freqs_hz(LM.A)[-1] < 106  # docs/design.md §5: ~103 Hz with the dampers
     f = freqs_hz(linear_model(replace(P, c_s=0.0)).A)  # undamped: natural frequencies
     assert len(f) == 11
     m_eff = P.m_s[0] * P.m_r[0] / (P.m_s[0] + P.m_r[0])

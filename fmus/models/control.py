@@ -40,7 +40,7 @@ __all__ = [
 
 CORNERS = ("fl", "fr", "rl", "rr")
 
-# Connector name -> description and unit (DESIGN.md, controller connectors).
+# Connector name -> description and unit (docs/design.md §3, the controller slot).
 BODY_INPUTS: dict[str, tuple[str, str]] = {
     "zc": ("m", "Body heave at the centre of gravity (from static equilibrium)"),
     "vzc": ("m/s", "Body heave velocity"),
@@ -283,7 +283,7 @@ def simulate_linear(
 
 # -- the linear full car in closed loop (tuning harness) ----------------------------------------
 
-UEF_STIFFNESS = 2.25e6  # N/m, the UEF's slope near zero eccentricity (DESIGN.md reference numbers)
+UEF_STIFFNESS = 2.25e6  # N/m, the UEF's slope near zero eccentricity (docs/design.md §12)
 
 
 def car_plant(k_uef: float = UEF_STIFFNESS, vehicle=None) -> tuple[LinearPlant, object]:

@@ -2,7 +2,7 @@
 
 A thin mapping of FMI variables to :class:`fmus.models.vehicle.Vehicle`; the physics and its
 documentation live there (docs/model.md). The UEF enters with the
-interface-Jacobian coupling of DESIGN.md: over a macro step the stator force is
+interface-Jacobian coupling of docs/design.md §5: over a macro step the stator force is
 ``f_uef + k_uef*(ecc(t) - ecc_k)``, ``ecc_k`` the eccentricity at the step's start; ``k_uef = 0``
 is a plain zero-order hold. Only ``az`` and ``rcf`` depend directly on inputs (``f_act_*``, through
 the body's acceleration); every other output is a function of the state.
