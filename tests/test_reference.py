@@ -29,8 +29,8 @@ def test_reference_agrees_with_itself_at_half_its_step(archive):
     coarse = reference_run(archive, step=1e-4, **common)
     fine = reference_run(archive, step=5e-5, **common)
     err = relative_errors(coarse["metrics"], fine["metrics"])
-    for key in METRIC_KEYS:  # measured: 2e-5 (pitch, the smallest RMS here) down to 2e-7 (bva)
-        assert abs(err[key]) < 5e-5, (key, err[key])  # far below the co-simulation's 0.35 %
+    for key in METRIC_KEYS:  # measured: 3.0e-5 (pitch, the smallest RMS here) down to 1e-9 (tdl)
+        assert abs(err[key]) < 4e-5, (key, err[key])  # the README says 4e-5; the co-simulation: 0.35 %
     # and the recording has the orchestrator's columns, units and sample times
     df = coarse["recording"]
     assert df.attrs["units"]["vehicle.ecc_fl"] == "m" and df.attrs["units"]["uef_fl.force"] == "N"
