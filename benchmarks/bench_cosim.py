@@ -88,7 +88,7 @@ def worker(ssp: str) -> None:
     """Run the DMPC variant on const_20 and print the marginal wall time per macro step (JSON)."""
     from orchestrator import metrics as met
     from orchestrator.observer import Observer
-    from orchestrator.scenarios import prepared
+    from orchestrator.runs import prepared
 
     stamps = {}
 
