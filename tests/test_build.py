@@ -110,3 +110,21 @@ def test_every_project_fmu_is_registered():
     assert set(FMUS) == {"PmsmUef", "DpccDrive", "VehicleRoad", "DmpcController", "PidController"}
     for spec in available():
         assert spec.source.exists()
+
+
+def test_the_physics_modules_import_each_other_without_cycles():
+    """fmus/models is layered (motor <- uef <- drive, vertical <- vehicle, ...): no module imports
+    one that imports it back, not even lazily inside a function."""
+    import ast
+    import graphlib
+
+    models = Path(__file__).resolve().parents[1] / "fmus" / "models"
+    names = {p.stem for p in models.glob("*.py")}
+    sorter = graphlib.TopologicalSorter()
+    for path in models.glob("*.py"):
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                deps |= {node.module} if node.module else {a.name for a in node.names}
+        sorter.add(path.stem, *sorted(deps & names))
+    sorter.prepare()  # raises CycleError naming the cycle

@@ -14,7 +14,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from fmus.models import motor
+from fmus.models import motor, uef
 from fmus.models.drive import (
     DpccDriveModel,
     DriveParams,
@@ -402,7 +402,7 @@ def test_internal_stepping_is_exact_for_any_macro_step():
 
 
 def test_flux_linkage_comes_from_the_motor_model():
-    assert P.psi_f == motor.flux_linkage()
+    assert P.psi_f == uef.flux_linkage()
     assert P.pole_pairs == motor.MotorGeometry().pole_pairs == 23
     assert P.kt == pytest.approx(1.5 * 23 * P.psi_f)
     assert 0.05 < P.psi_f < 0.08  # docs/design.md §11: about 0.0635 Wb from Table A1

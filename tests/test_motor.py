@@ -9,9 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmus.models import motor
-from fmus.models.motor import MU0, MotorGeometry, armature_field_angle, flux_linkage, phase_currents, winding
-from fmus.models.uef import UefModel, no_load_harmonics
+from fmus.models.motor import MU0, MotorGeometry, armature_field_angle, phase_currents, winding
+from fmus.models.uef import UefModel, flux_linkage, no_load_harmonics, torque_constant
 
 G = MotorGeometry()
 
@@ -201,7 +200,7 @@ def test_flux_linkage_value_and_torque_constant():
     closed = w.series_turns * w.winding_factor * 2 / G.pole_pairs * G.axial_length * G.r_stator * abs(b_r[0])
     assert flux_linkage(slotting=False) == pytest.approx(closed, rel=1e-12)
     assert psi == pytest.approx(0.0635, rel=0.05)  # docs/design.md's independent estimate
-    assert motor.torque_constant() == pytest.approx(1.5 * 23 * psi)
+    assert torque_constant() == pytest.approx(1.5 * 23 * psi)
 
 
 def test_torque_from_maxwell_stress_matches_flux_linkage_in_the_slotless_model():

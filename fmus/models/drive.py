@@ -36,7 +36,8 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .jit import kernel, view
-from .motor import MotorGeometry, flux_linkage, phase_currents, phase_currents_1
+from .motor import MotorGeometry, phase_currents, phase_currents_1
+from .uef import flux_linkage
 
 __all__ = [
     "DriveParams",
@@ -93,14 +94,14 @@ V_SMOOTH = 0.1  # m/s: the rolling-resistance feed-forward changes sign smoothly
 class DriveParams:
     """Parameters of one in-wheel motor drive (SI units; see docs/parameters.md).
 
-    ``psi_f=None`` takes the flux linkage from :func:`fmus.models.motor.flux_linkage` (Table A1's
+    ``psi_f=None`` takes the flux linkage from :func:`fmus.models.uef.flux_linkage` (Table A1's
     geometry and winding), so the drive and the UEF model share one value.
     """
 
     r_s: float = 0.3  # Ohm, stator phase resistance (Table A2)
     l_s: float = 29e-6  # H, L_d = L_q (Table A2 "self-inductance")
     pole_pairs: int = MotorGeometry().pole_pairs  # 23: "51-slot/23-pole" is 23 pole pairs
-    psi_f: float | None = None  # Wb, PM flux-linkage amplitude per phase (None: motor.flux_linkage())
+    psi_f: float | None = None  # Wb, PM flux-linkage amplitude per phase (None: uef.flux_linkage())
     ts: float = 1e-4  # s, control (and sampling) period of the current and speed loops
     v_dc: float = 250.0  # V, DC-bus voltage (chosen; Table A2's 72 V cannot reach 20 m/s)
     i_max: float = 80.0  # A, current limit on |i_dq| (phase peak)

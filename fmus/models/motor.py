@@ -39,8 +39,6 @@ __all__ = [
     "MotorGeometry",
     "Winding",
     "winding",
-    "flux_linkage",
-    "torque_constant",
     "armature_field_angle",
     "phase_currents",
     "phase_currents_1",
@@ -246,31 +244,6 @@ def _winding(geometry: MotorGeometry) -> Winding:
 def winding(geometry: MotorGeometry | None = None) -> Winding:
     """The tooth-coil winding of ``geometry`` (default: Table A1), from the star of slots."""
     return _winding(geometry or MotorGeometry())
-
-
-@functools.lru_cache(maxsize=16)
-def _flux_linkage(geometry: MotorGeometry, slotting: bool) -> float:
-    # The field model lives in uef.py (which imports this module); import it here, not at the top.
-    from .uef import pm_flux_linkage
-
-    return pm_flux_linkage(geometry, slotting=slotting)
-
-
-def flux_linkage(geometry: MotorGeometry | None = None, *, slotting: bool = True) -> float:
-    """Amplitude ψf (Wb) of the fundamental PM flux linkage per phase, ψ_a = ψf·cos(theta_e).
-
-    Computed from the model's own no-load field at the stator surface (2-D subdomain solution with
-    Zarko's slot permeance, see :func:`fmus.models.uef.pm_flux_linkage`) and the winding: the
-    inward flux through each tooth between the neighbouring slot centres, summed with the coil
-    turns and signs. Cached per geometry (≈ 0.063 Wb for Table A1).
-    """
-    return _flux_linkage(geometry or MotorGeometry(), bool(slotting))
-
-
-def torque_constant(geometry: MotorGeometry | None = None) -> float:
-    """Torque per q-axis ampere 1.5·p·ψf (N·m/A), amplitude-invariant Park transform."""
-    geometry = geometry or MotorGeometry()
-    return 1.5 * geometry.pole_pairs * flux_linkage(geometry)
 
 
 def armature_field_angle(i_a: float, i_b: float, i_c: float, geometry: MotorGeometry | None = None) -> float:

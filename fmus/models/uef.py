@@ -48,6 +48,8 @@ __all__ = [
     "armature_harmonics",
     "tooth_window",
     "pm_flux_linkage",
+    "flux_linkage",
+    "torque_constant",
     "carter_deficit",
     "eccentricity_integrals",
     "uef_characteristic",
@@ -351,6 +353,28 @@ def pm_flux_linkage(geometry: MotorGeometry, *, slotting: bool = True) -> float:
     else:
         window = 2 * math.sin(p * geometry.slot_pitch / 2) / p
     return float(geometry.axial_length * geometry.r_stator * abs(b_r[0]) * abs(w.phasors[0]) * window)
+
+
+@functools.lru_cache(maxsize=16)
+def _flux_linkage(geometry: MotorGeometry, slotting: bool) -> float:
+    return pm_flux_linkage(geometry, slotting=slotting)
+
+
+def flux_linkage(geometry: MotorGeometry | None = None, *, slotting: bool = True) -> float:
+    """Amplitude ψf (Wb) of the fundamental PM flux linkage per phase, ψ_a = ψf·cos(theta_e).
+
+    Computed from the model's own no-load field at the stator surface (2-D subdomain solution with
+    Zarko's slot permeance, see :func:`pm_flux_linkage`) and the winding: the
+    inward flux through each tooth between the neighbouring slot centres, summed with the coil
+    turns and signs. Cached per geometry (≈ 0.063 Wb for Table A1).
+    """
+    return _flux_linkage(geometry or MotorGeometry(), bool(slotting))
+
+
+def torque_constant(geometry: MotorGeometry | None = None) -> float:
+    """Torque per q-axis ampere 1.5·p·ψf (N·m/A), amplitude-invariant Park transform."""
+    geometry = geometry or MotorGeometry()
+    return 1.5 * geometry.pole_pairs * flux_linkage(geometry)
 
 
 # ---------------------------------------------------------------------------------------------
