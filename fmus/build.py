@@ -74,6 +74,7 @@ class FmuSpec:
     module: str
     cls: str
     source_dir: Path | None = None
+    shared: tuple[str, ...] = ()  # further fmus/slaves modules the slave imports (e.g. "controller")
 
     @property
     def source(self) -> Path:
@@ -86,8 +87,8 @@ FMUS: dict[str, FmuSpec] = {
         FmuSpec("PmsmUef", "pmsm_uef", "PmsmUef"),
         FmuSpec("DpccDrive", "dpcc_drive", "DpccDrive"),
         FmuSpec("VehicleRoad", "vehicle_road", "VehicleRoad"),
-        FmuSpec("DmpcController", "dmpc_controller", "DmpcController"),
-        FmuSpec("PidController", "pid_controller", "PidController"),
+        FmuSpec("DmpcController", "dmpc_controller", "DmpcController", shared=("controller",)),
+        FmuSpec("PidController", "pid_controller", "PidController", shared=("controller",)),
     )
 }
 
@@ -101,8 +102,8 @@ def _bundle_files(spec: FmuSpec) -> dict[str, Path | str]:
     """Relative path inside the bundled package -> source file (or the text of a generated one)."""
     files: dict[str, Path | str] = {"__init__.py": BUNDLE_INIT, "bundle.py": HERE / "bundle.py"}
     files["slaves/__init__.py"] = HERE / "slaves" / "__init__.py"
-    for name in ("base.py", "units.py"):
-        files[f"slaves/{name}"] = HERE / "slaves" / name
+    for name in ("base", "units", *spec.shared):
+        files[f"slaves/{name}.py"] = HERE / "slaves" / f"{name}.py"
     files[f"slaves/{spec.module}.py"] = spec.source
     for src in sorted((HERE / "models").rglob("*.py")):
         files[f"models/{src.relative_to(HERE / 'models').as_posix()}"] = src

@@ -62,8 +62,9 @@ class Var:
 
 
 class IwmSlave(Fmi2Slave):
-    """Base slave. Subclasses declare variables in ``__init__`` and implement ``setup_model``
-    (build the model from parameters), ``update_outputs`` (feedthrough) and ``step``.
+    """Base slave. Subclasses declare variables in ``__init__`` and implement ``build_model``
+    (the model from the parameters), ``update_outputs`` (feedthrough; from
+    :meth:`model_for_outputs`) and ``step``.
 
     Class attributes a subclass sets: ``model_name``, ``model_description``, ``author``,
     ``default_start``, ``default_stop``, ``default_step``.
@@ -95,6 +96,8 @@ class IwmSlave(Fmi2Slave):
         self._fast_get: tuple | None = None  # last batched get: (vrs, indices, any output)
         self._fast_set: tuple | None = None
         self._views: dict[tuple, np.ndarray] = {}
+        self.model = None
+        self._provisional: tuple | None = None  # (parameter values, model) in initialization mode
 
     @property
     def reals(self) -> np.ndarray:
@@ -251,8 +254,30 @@ class IwmSlave(Fmi2Slave):
             self.fail(f"computing outputs failed: {type(exc).__name__}: {exc}")
 
     # -- hooks for subclasses --------------------------------------------------------------------
+    def build_model(self):
+        """The model object described by the parameter attributes (raises ValueError or TypeError
+        for invalid values)."""
+        raise NotImplementedError
+
     def setup_model(self):
-        """Build the model object from the parameter attributes (called on leaving init mode)."""
+        """Build ``self.model`` from the parameters (called on leaving initialization mode)."""
+        self.model = self.build_model()
+        self._provisional = None
+
+    def model_for_outputs(self):
+        """The model outputs are computed from: ``self.model`` once built; in initialization mode
+        one built from the parameters set so far (rebuilt only when they change), so outputs are
+        meaningful before the model exists; ``None`` while those parameters are not valid (that
+        is reported when leaving initialization mode)."""
+        if self.model is not None:
+            return self.model
+        key = tuple(getattr(self, v.name) for v in self.declared.values() if v.causality == "parameter")
+        if self._provisional is None or self._provisional[0] != key:
+            try:
+                self._provisional = (key, self.build_model())
+            except (TypeError, ValueError):
+                return None
+        return self._provisional[1]
 
     def update_outputs(self):
         """Compute the outputs from the current state and inputs (feedthrough lives here)."""

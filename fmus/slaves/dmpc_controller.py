@@ -8,9 +8,8 @@ directly on an input (``depends=[]``).
 
 from __future__ import annotations
 
-from ..models.control import BODY_INPUTS, CORNER_INPUTS, CORNERS, Measurement, SampledController
 from ..models.dmpc import DMPC_PARAMETERS, controller_from_parameters, dmpc_parameter_defaults
-from .base import IwmSlave
+from .controller import ControllerSlave
 
 # FMI parameter -> (unit, description); the mapping to DmpcParams is fmus.models.dmpc's
 _PARAMS: dict[str, tuple[str | None, str]] = {
@@ -56,14 +55,12 @@ if set(_PARAMS) != set(DMPC_PARAMETERS):
     raise ImportError("DmpcController's parameter table disagrees with fmus.models.dmpc's names")
 
 
-class DmpcController(IwmSlave):
+class DmpcController(ControllerSlave):
     model_name = "DmpcController"
     model_description = (
         "Distributed MPC of the active suspension (four corner QPs with OSQP, body predictor, "
         "relaxed Jacobi coordination), sampled at its own period"
     )
-    default_step = 1e-3
-    default_stop = 10.0
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -71,13 +68,7 @@ class DmpcController(IwmSlave):
         for name, (unit, desc) in _PARAMS.items():
             kind = DMPC_PARAMETERS[name][1]
             self.declare(name, "parameter", unit, desc, start=defaults[name], kind=kind)
-        for name, (unit, desc) in BODY_INPUTS.items():
-            self.declare(name, "input", unit, desc, start=0.0)
-        for c in CORNERS:
-            for key, (unit, desc) in CORNER_INPUTS.items():
-                self.declare(f"{key}_{c}", "input", unit, f"{desc}, corner {c}", start=0.0)
-        for c in CORNERS:
-            self.declare(f"f_act_{c}", "output", "N", f"Active force, corner {c}, up on the body", depends=[])
+        self.declare_connectors()
         self.declare(
             "qp_failures",
             "output",
@@ -106,22 +97,13 @@ class DmpcController(IwmSlave):
             "coord_residual", "output", "1", "Last coordination change of the normalised plan", depends=[]
         )
         self.declare("cost", "output", "1", "Cost of the last plan (normalised eq. 32)", depends=[])
-        self.sampler: SampledController | None = None
 
-    def setup_model(self):
-        law = controller_from_parameters({n: getattr(self, n) for n in _PARAMS})
-        self.controller = law.law
-        self.sampler = SampledController(law.law, law.period)
+    def build_model(self):
+        return controller_from_parameters({n: getattr(self, n) for n in _PARAMS})
 
-    def step(self, current_time, step_size):
-        def meas():  # built only when a sample is due
-            return Measurement.from_signals(lambda name: getattr(self, name))
-
-        if self.sampler.advance(current_time, step_size, meas):
-            last = self.controller.last
-            for c, f in zip(CORNERS, self.sampler.output, strict=True):
-                setattr(self, f"f_act_{c}", float(f))
-            self.qp_failures = int(self.controller.qp_failures)
-            if last is not None:
-                self.coord_iters, self.qp_iters = int(last.iterations), int(last.qp_iterations)
-                self.coord_residual, self.cost = float(last.residual), float(last.cost)
+    def after_sample(self):
+        controller, last = self.model.law, self.model.law.last
+        self.qp_failures = int(controller.qp_failures)
+        if last is not None:
+            self.coord_iters, self.qp_iters = int(last.iterations), int(last.qp_iterations)
+            self.coord_residual, self.cost = float(last.residual), float(last.cost)

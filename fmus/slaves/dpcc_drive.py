@@ -97,22 +97,15 @@ class DpccDrive(IwmSlave):
         self.declare("omega", "input", "rad/s", "Wheel (= rotor) mechanical angular speed", start=0.0)
         for name, (unit, text) in OUTPUTS.items():
             self.declare(name, "output", unit, text, depends=[])
-        self.model: DpccDriveModel | None = None
 
-    def _build(self) -> DpccDriveModel:
+    def build_model(self) -> DpccDriveModel:
         names = (*PARAMETERS, "start_steady", "torque_init", "theta_e0")
         return drive_from_parameters({name: getattr(self, name) for name in names})
 
-    def setup_model(self):
-        self.model = self._build()
-
     def update_outputs(self):
-        model = self.model
-        if model is None:  # initialization mode: provisional outputs from the parameters so far
-            try:
-                model = self._build()
-            except (TypeError, ValueError):
-                return  # reported when leaving initialization mode
+        model = self.model_for_outputs()
+        if model is None:
+            return
         model.outputs_into(self.real_view(OUTPUTS))
 
     def step(self, current_time, step_size):

@@ -6,9 +6,8 @@ Sampled at ``period`` inside ``doStep`` and held: no direct feedthrough.
 
 from __future__ import annotations
 
-from ..models.control import BODY_INPUTS, CORNER_INPUTS, CORNERS, Measurement, SampledController
 from ..models.pid import PidParams, controller_from_parameters
-from .base import IwmSlave
+from .controller import ControllerSlave
 
 _D = PidParams()
 _MODES = {  # mode: units of kp, ki, kd
@@ -18,13 +17,11 @@ _MODES = {  # mode: units of kp, ki, kd
 }
 
 
-class PidController(IwmSlave):
+class PidController(ControllerSlave):
     model_name = "PidController"
     model_description = (
         "Modal PID (heave, pitch, roll) baseline of the active suspension, sampled at its own period"
     )
-    default_step = 1e-3
-    default_stop = 10.0
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -42,25 +39,9 @@ class PidController(IwmSlave):
         self.declare(
             "tracking_time", "parameter", "s", "Anti-windup back-calculation time", start=_D.tracking_time
         )
-        for name, (unit, desc) in BODY_INPUTS.items():
-            self.declare(name, "input", unit, desc, start=0.0)
-        for c in CORNERS:
-            for key, (unit, desc) in CORNER_INPUTS.items():
-                self.declare(f"{key}_{c}", "input", unit, f"{desc}, corner {c}", start=0.0)
-        for c in CORNERS:
-            self.declare(f"f_act_{c}", "output", "N", f"Active force, corner {c}, up on the body", depends=[])
-        self.sampler: SampledController | None = None
+        self.declare_connectors()
 
-    def setup_model(self):
+    def build_model(self):
         names = [f"{k}_{m}" for m in _MODES for k in ("kp", "ki", "kd")]
         names += ["period", "u_max", "tracking_time"]
-        law = controller_from_parameters({n: getattr(self, n) for n in names})
-        self.sampler = SampledController(law.law, law.period)
-
-    def step(self, current_time, step_size):
-        def meas():  # built only when a sample is due
-            return Measurement.from_signals(lambda name: getattr(self, name))
-
-        if self.sampler.advance(current_time, step_size, meas):
-            for c, f in zip(CORNERS, self.sampler.output, strict=True):
-                setattr(self, f"f_act_{c}", float(f))
+        return controller_from_parameters({n: getattr(self, n) for n in names})

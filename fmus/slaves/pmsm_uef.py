@@ -107,21 +107,14 @@ class PmsmUef(IwmSlave):
         )
         for name, (unit, text, depends) in OUTPUTS.items():
             self.declare(name, "output", unit, text, depends=list(depends or INPUTS))
-        self.model = None
 
-    def _build(self):
+    def build_model(self):
         return uef_from_parameters({name: getattr(self, name) for name in (*GEOMETRY, *SETTINGS)})
 
-    def setup_model(self):
-        self.model = self._build()
-
     def update_outputs(self):
-        model = self.model
-        if model is None:  # initialization mode: provisional outputs from the parameters so far
-            try:
-                model = self._build()
-            except (TypeError, ValueError):
-                return  # reported when leaving initialization mode
+        model = self.model_for_outputs()
+        if model is None:
+            return
         out = model.evaluate(*self.real_view(INPUTS).tolist())
         self.real_view(_OUTPUT_NAMES)[:] = (
             out.force,

@@ -204,38 +204,22 @@ class VehicleRoad(IwmSlave):
                 self.declare(f"{base}_{c}", "output", unit, f"{text}, corner {c}", depends=[])
         for name, (unit, text, feed) in SCALAR_OUTPUTS.items():
             self.declare(name, "output", unit, text, depends=f_act if feed else [])
-        self.model: Vehicle | None = None
-        self._provisional: tuple | None = None
 
     # -- model ------------------------------------------------------------------------------------
-    def _parameter_values(self) -> tuple:
-        names = [*VERTICAL, *(f"tyre_{n}" for n in TYRE), *VEHICLE, *ROAD, *SCENARIO]
-        return tuple(getattr(self, n) for n in names)
-
-    def _build(self) -> Vehicle:
+    def build_model(self) -> Vehicle:
         names = [*VERTICAL, *(f"tyre_{n}" for n in TYRE), *VEHICLE, *ROAD, *SCENARIO]
         return vehicle_from_parameters({n: getattr(self, n) for n in names})
 
     def _inputs(self, base: str) -> np.ndarray:
         return self.real_view(_CORNER_NAMES[base]).copy()
 
-    def setup_model(self):
-        self.model = self._build()
-
     def update_outputs(self):
-        model = self.model
-        if model is None:  # initialization mode: provisional outputs from the parameters so far
-            key = self._parameter_values()
-            if self._provisional is None or self._provisional[0] != key:
-                try:
-                    self._provisional = (key, self._build())
-                except (TypeError, ValueError):
-                    return  # reported when leaving initialization mode
-            model = self._provisional[1]
+        model = self.model_for_outputs()
+        if model is None:
+            return
         model.outputs_into(self.real_view(OUTPUT_NAMES), self._inputs("f_act"))
 
     def step(self, current_time, step_size):
         model = self.model
         uef = LinearUef(self._inputs("f_uef"), self._inputs("k_uef"), model.ecc())  # interface Jacobian
         model.advance(current_time, step_size, self._inputs("torque"), self._inputs("f_act"), uef)
-        self._provisional = None
