@@ -1,0 +1,114 @@
+"""OSQP for the suspension MPC: one soft-constrained QP per corner (or one centralised), set up
+once, warm-started, updated with new vectors in place, deterministic settings."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from .mpc import DmpcParams
+
+__all__ = ["SoftQp", "osqp_settings", "CHECK_TERMINATION"]
+
+_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+_OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum comparisons per solve
+CHECK_TERMINATION = 1
+
+
+def osqp_settings(params: DmpcParams) -> dict:
+    # adaptive_rho_interval fixed: an interval of 0 would adapt on wall-clock time (not deterministic)
+    return dict(
+        verbose=False,
+        warm_starting=True,
+        polishing=False,
+        eps_abs=params.osqp_eps_abs,
+        eps_rel=params.osqp_eps_rel,
+        max_iter=int(params.osqp_max_iter),
+        adaptive_rho=True,
+        adaptive_rho_interval=25,
+        check_termination=CHECK_TERMINATION,
+        scaling=10,
+    )
+
+
+class SoftQp:
+    """One OSQP problem over ``[ũ (nu), s (n_con)]``: cost ½ũᵀHũ + qᵀũ + ½ρ₂|s|² + ρ₁Σs,
+    box ``|ũ| ≤ ū``, soft rows ``|G ũ + c| ≤ 1 + s_k`` (row blocks of N per slack), ``s ≥ 0``."""
+
+    def __init__(
+        self, h: np.ndarray, g: np.ndarray, n_slack: int, n_steps: int, bound: float, params: DmpcParams
+    ):
+        nu = h.shape[0]
+        self.nu, self.ns, self.nrow = nu, n_slack, g.shape[0]
+        self.bound = bound
+        e = sp.kron(sp.eye(n_slack), np.ones((n_steps, 1)))  # row -> its slack
+        a = sp.vstack(
+            [
+                sp.hstack([sp.eye(nu), sp.csc_matrix((nu, n_slack))]),
+                sp.hstack([sp.csc_matrix(g), -e]),
+                sp.hstack([sp.csc_matrix(g), e]),
+                sp.hstack([sp.csc_matrix((n_slack, nu)), sp.eye(n_slack)]),
+            ]
+        ).tocsc()
+        p = sp.block_diag([sp.csc_matrix(np.triu(h)), params.soft_quadratic * sp.eye(n_slack)]).tocsc()
+        self.q = np.concatenate([np.zeros(nu), np.full(n_slack, params.soft_linear)])
+        self.solver = osqp.OSQP()
+        inf = self.solver.constant("OSQP_INFTY")  # OSQP's own infinity: no clipping needed later
+        self.l = np.concatenate(
+            [np.full(nu, -bound), np.full(self.nrow, -inf), np.zeros(self.nrow), np.zeros(n_slack)]
+        )
+        self.u = np.concatenate(
+            [np.full(nu, bound), np.zeros(self.nrow), np.full(self.nrow, inf), np.full(n_slack, inf)]
+        )
+        self.solver.setup(p, self.q, a, self.l, self.u, **osqp_settings(params))
+        # The public update()/solve() of osqp 1.x add ~25 µs of Python per call (infinity look-ups,
+        # an info namespace): call the extension object directly when it is there (osqp < 2).
+        self.run_time = 0.0  # s, OSQP's own solve time summed (benchmarks only; never an output)
+        self._core = getattr(self.solver, "_solver", None)
+        if not all(hasattr(self._core, k) for k in ("update_data_vec", "solve", "info", "solution")):
+            self._core = None
+
+    def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """Keep the data vectors in the given (contiguous) arrays from now on, e.g. rows of the
+        coordination's stacked arrays, which :func:`_coord_inputs` fills for every corner at once."""
+        for row, own in ((q, self.q), (l, self.l), (u, self.u)):
+            row[:] = own
+        self.q, self.l, self.u = q, l, u
+
+    def solve(self, q: np.ndarray, c: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Solve with linear term ``q`` and soft-row offsets ``c``; ``(ũ, iterations)``, ``ũ`` None
+        if OSQP did not solve (then its primal restarts from zero, its duals are kept)."""
+        nu, nr = self.nu, self.nrow
+        self.q[:nu] = q
+        np.subtract(1.0, c, out=self.u[nu : nu + nr])
+        np.subtract(-1.0, c, out=self.l[nu + nr : nu + 2 * nr])
+        x, iters = self.solve_prepared()
+        if x is not None and not math.isfinite(x[:nu].sum()):
+            self.restart()
+            x = None
+        return (None if x is None else x[:nu].clip(-self.bound, self.bound)), iters
+
+    def restart(self) -> None:
+        """Restart the primal from zero, keep the duals (re-growing them is what ADMM is slow at)."""
+        self.solver.warm_start(x=np.zeros(self.nu + self.ns))
+
+    def solve_prepared(self) -> tuple[np.ndarray | None, int]:
+        """Solve with the data vectors as they are; ``(OSQP's x, iterations)``, x None (and the
+        primal restarted) if OSQP did not solve. The caller checks x[:nu] is finite (else
+        :meth:`restart`) and clips it to the box."""
+        if self._core is not None:
+            self._core.update_data_vec(self.q, self.l, self.u)  # positional: 0.6 µs less per call
+            self._core.solve()
+            info, x = self._core.info, self._core.solution.x
+        else:
+            self.solver.update(q=self.q, l=self.l, u=self.u)
+            res = self.solver.solve(raise_error=False)
+            info, x = res.info, res.x
+        self.run_time += info.run_time
+        if info.status_val not in _OK_VALUES or x is None:
+            self.restart()
+            return None, int(info.iter)
+        return x, int(info.iter)
