@@ -256,8 +256,8 @@ class IwmSlave(Fmi2Slave):
     # -- hooks for subclasses --------------------------------------------------------------------
     def build_model(self):
         """The model object described by the parameter attributes (raises ValueError or TypeError
-        for invalid values)."""
-        raise NotImplementedError
+        for invalid values); ``None`` for a slave without one."""
+        return None
 
     def setup_model(self):
         """Build ``self.model`` from the parameters (called on leaving initialization mode)."""
