@@ -34,7 +34,7 @@ def test_reference_agrees_with_itself_at_half_its_step(archive):
     # and the recording has the orchestrator's columns, units and sample times
     df = coarse["recording"]
     assert df.attrs["units"]["vehicle.ecc_fl"] == "m" and df.attrs["units"]["uef_fl.force"] == "N"
-    np.testing.assert_allclose(df.index.to_numpy(), np.arange(1401) * 1e-3, atol=1e-12)
+    np.testing.assert_allclose(df.index.to_numpy(), np.arange(1401) * 1e-3, rtol=0, atol=1e-12 * df.index[-1])
 
 
 @pytest.mark.slow
