@@ -11,9 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmus.models.road import (
+    COHERENCE_MODELS,
     ISO8608_GD_N0,
     RoadProfile,
     RoadSpec,
+    isotropic_coherence,
     road_from_parameters,
     road_to_parameters,
 )
@@ -61,9 +63,10 @@ def test_iso_classes_are_geometric_means_four_times_apart():
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 @pytest.mark.parametrize("track", [0, 1])
-def test_class_b_octave_bands_match_iso_within_20_percent(seed, track):
+@pytest.mark.parametrize("model", ["independent", "isotropic"])
+def test_class_b_octave_bands_match_iso_within_20_percent(seed, track, model):
     # Default 300 m profile: every octave of 0.011-2.82 cycles/m within 20 % of the ISO band integral.
-    p = profile(seed=seed)
+    p = profile(seed=seed, coherence_model=model)
     bands = octave_periodogram(p, track)
     assert len(bands) == 8
     for lo, hi, var in bands:
@@ -71,10 +74,12 @@ def test_class_b_octave_bands_match_iso_within_20_percent(seed, track):
         assert 0.8 < ratio < 1.2, f"octave {lo:.3f}-{hi:.3f}: ratio {ratio:.3f}"
 
 
-def test_long_profile_octave_bands_match_iso_within_5_percent():
+@pytest.mark.parametrize("model", ["independent", "isotropic"])
+@pytest.mark.parametrize("track", [0, 1])
+def test_long_profile_octave_bands_match_iso_within_5_percent(track, model):
     # 10x longer: finer frequency cells, negligible lead-in share; the construction converges.
-    p = profile(length=3000.0, seed=7)
-    for lo, hi, var in octave_periodogram(p, 0):
+    p = profile(length=3000.0, seed=7, coherence_model=model)
+    for lo, hi, var in octave_periodogram(p, track):
         assert var / iso_band_variance(64e-6, lo, hi) == pytest.approx(1.0, abs=0.05)
 
 
@@ -199,7 +204,7 @@ def band_coherence(p: RoadProfile, lo: float, hi: float) -> float:
 
 
 def test_coherence_one_gives_identical_tracks():
-    p = profile(coherence=1.0)
+    p = profile(coherence_model="constant", coherence=1.0)
     s = np.linspace(-2.0, 300.0, 5001)
     assert np.array_equal(p.height(0, s), p.height(1, s))
 
@@ -208,7 +213,7 @@ def test_coherence_one_gives_identical_tracks():
 def test_coherence_sets_the_band_coherence_of_the_tracks(rho):
     # Top three octaves (>= 100 components each), averaged over seeds: |γ| ≈ ρ.
     values = [
-        band_coherence(profile(coherence=rho, seed=seed), lo, 2 * lo)
+        band_coherence(profile(coherence_model="constant", coherence=rho, seed=seed), lo, 2 * lo)
         for seed in (1, 2, 3, 4)
         for lo in (0.352, 0.704, 1.408)
     ]
@@ -216,15 +221,108 @@ def test_coherence_sets_the_band_coherence_of_the_tracks(rho):
 
 
 def test_coherence_keeps_each_track_psd_and_the_left_track():
-    base = profile(coherence=0.0)
+    base = profile(coherence_model="independent")
     for rho in (0.3, 0.8):
-        p = profile(coherence=rho)
+        p = profile(coherence_model="constant", coherence=rho)
         assert np.array_equal(p.amplitudes, base.amplitudes)
         # Same left track, only started at another point of its period.
         shift = 2 * np.pi * p.frequencies * (p.start_offset - base.start_offset)
         assert np.allclose(np.angle(np.exp(1j * (p.phases[0] - base.phases[0] - shift))), 0.0, atol=1e-9)
         for (_, _, v0), (_, _, v1) in zip(octave_periodogram(base, 1), octave_periodogram(p, 1), strict=True):
             assert v1 == pytest.approx(v0, rel=0.02)
+
+
+TRACK = 1.33  # m, Table A3: T_f = T_r
+
+
+@pytest.mark.parametrize("waviness", [1.5, 2.0, 2.5, 3.0])
+def test_isotropic_coherence_is_the_bessel_closed_form(waviness):
+    # Independent evaluation: scipy's K_nu against the module's quadrature of its integral form.
+    from scipy.special import gamma, kv
+
+    n = np.geomspace(1e-4, 3.0, 200)
+    nu, x = waviness / 2, 2 * np.pi * n * TRACK
+    expected = 2 ** (1 - nu) * x**nu * kv(nu, x) / gamma(nu)
+    assert np.allclose(isotropic_coherence(n, TRACK, waviness), expected, rtol=1e-7, atol=1e-12)
+
+
+def test_isotropic_coherence_limits_and_monotone_fall():
+    n = np.geomspace(1e-9, 50.0, 400)
+    g = isotropic_coherence(n, TRACK)
+    assert g[0] == pytest.approx(1.0, abs=1e-12)  # wavelengths >> track: one line
+    assert np.all(np.diff(g) <= 1e-12) and g[-1] < 1e-100  # falls with n, to 0 for short waves
+    # w = 1: K_1/2 is elementary, gamma = exp(-x)
+    assert np.allclose(isotropic_coherence(n, TRACK, 1.0), np.exp(-2 * np.pi * n * TRACK), rtol=1e-9)
+    # Only the product n*T matters: twice the track spacing halves the frequency scale.
+    assert np.allclose(isotropic_coherence(n, 2 * TRACK), isotropic_coherence(2 * n, TRACK), rtol=1e-12)
+
+
+def welch_band_coherence(p: RoadProfile, lo: float, hi: float, dx: float = 0.05, segment: float = 200.0):
+    """Re(Pxy)/sqrt(Pxx Pyy) over [lo, hi) from Welch estimates (Hann, 50 % overlap) of the two tracks."""
+    from scipy.signal import csd, welch
+
+    s = np.arange(p.spec.lead_in + 1.0, p.length, dx)
+    zl, zr = p.height(0, s), p.height(1, s)
+    kw = {"fs": 1.0 / dx, "nperseg": int(segment / dx)}
+    f, pxy = csd(zl, zr, **kw)
+    _, pxx = welch(zl, **kw)
+    _, pyy = welch(zr, **kw)
+    b = (f >= lo) & (f < hi)
+    return float(np.sum(pxy[b].real) / math.sqrt(np.sum(pxx[b]) * np.sum(pyy[b])))
+
+
+def band_model(p: RoadProfile, lo: float, hi: float) -> tuple[float, float]:
+    """Model coherence over [lo, hi) (variance-weighted) and the standard deviation of a single
+    realisation's estimate: component k contributes A_k²·cos(beta_k·u_k) with u_k ~ U(-1, 1),
+    E[cos] = gamma_k, E[cos²] = (1 + sinc(2 beta_k))/2."""
+    k = (p.frequencies >= lo) & (p.frequencies < hi)
+    a2 = p.amplitudes[k] ** 2
+    g = isotropic_coherence(p.frequencies[k], p.spec.track_spacing, p.spec.waviness)
+    beta = np.array([brentq_sinc(x) for x in g])
+    var_cos = 0.5 * (1.0 + np.sinc(2.0 * beta / np.pi)) - g**2
+    return float(np.sum(a2 * g) / a2.sum()), float(math.sqrt(np.sum(a2**2 * var_cos)) / a2.sum())
+
+
+def brentq_sinc(gamma: float) -> float:
+    from scipy.optimize import brentq
+
+    if gamma >= 1.0:
+        return 0.0
+    if gamma <= 0.0:
+        return math.pi
+    return brentq(lambda b: math.sin(b) / b - gamma, 1e-12, math.pi)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_welch_coherence_of_a_long_isotropic_road_matches_the_model(seed):
+    # Low (25-50 m waves, gamma ~ 0.94), middle (6-12 m, ~ 0.64) and high (0.5-1 m, ~ 0) n.
+    p = profile(length=3000.0, seed=seed, coherence_model="isotropic")
+    estimates = []
+    for lo, hi in [(0.02, 0.04), (0.08, 0.16), (1.0, 2.0)]:
+        model, sigma = band_model(p, lo, hi)
+        est = welch_band_coherence(p, lo, hi)
+        assert abs(est - model) <= 4.0 * sigma, (
+            f"{lo}-{hi} cycles/m: Welch {est:.4f}, model {model:.4f} ± {sigma:.4f}"
+        )
+        estimates.append(est)
+    assert estimates[0] > 0.9 and estimates[0] > estimates[1] + 0.2 > estimates[2] + 0.4  # falls with n
+
+
+def test_the_coherence_models_differ_only_in_the_right_tracks_phases():
+    def drawn_left_phases(p: RoadProfile) -> np.ndarray:  # before the shift to the start point
+        return p.phases[0] - 2 * np.pi * p.frequencies * p.start_offset
+
+    left = [drawn_left_phases(profile(coherence_model=m)) for m in COHERENCE_MODELS]
+    for other in left[1:]:
+        assert np.allclose(np.angle(np.exp(1j * (other - left[0]))), 0.0, atol=1e-9)
+    # The old default (independent tracks) is still drawn bit for bit: independent == constant 0.
+    a, b = profile(coherence_model="independent"), profile(coherence_model="constant", coherence=0.0)
+    s = np.linspace(0.0, 300.0, 3001)
+    assert np.array_equal(a.height(1, s), b.height(1, s))
+    # The isotropic road has little cross-slope at long wavelengths: (zL - zR) far below independent.
+    iso = profile(coherence_model="isotropic")
+    cross = [np.std(r.height(0, s) - r.height(1, s)) for r in (iso, a)]
+    assert cross[0] < 0.5 * cross[1]
 
 
 def test_the_road_starts_near_the_mean_of_both_tracks():
@@ -265,6 +363,8 @@ def test_beyond_the_end_raises_naming_s_and_length():
         ({"seed": -1}, "seed"),
         ({"seed": 1.5}, "seed"),
         ({"coherence": 1.5}, "coherence"),
+        ({"coherence_model": "kamash"}, "coherence_model"),
+        ({"track_spacing": 0.0}, "track_spacing"),
         ({"lead_in": 0.0}, "lead_in"),
         ({"lead_in": 400.0}, "lead_in"),
         ({"grid_step": 0.1}, "grid_step"),
@@ -287,7 +387,8 @@ def test_unknown_keywords_raise():
     "spec",
     [
         RoadSpec(),
-        RoadSpec(road_class="D", seed=9, coherence=0.25),
+        RoadSpec(road_class="D", seed=9, coherence_model="constant", coherence=0.25),
+        RoadSpec(coherence_model="independent", track_spacing=1.5),
         RoadSpec(gd_n0=1e-5, length=500.0, lead_in=5.0),
     ],
 )

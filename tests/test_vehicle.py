@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fmus.models.road import RoadProfile, RoadSpec
+from fmus.models.road import RoadProfile, RoadSpec, iso8608_psd, track_coherence
 from fmus.models.scenario import Scenario
 from fmus.models.tyre import MagicFormula, cornering_stiffness
 from fmus.models.vehicle import _N, STATE_NAMES, Vehicle, VehicleParams, no_uef, rcf
@@ -142,6 +142,73 @@ def test_passive_ride_at_20_m_s_class_b_road():
     assert 436 / 1.5 <= tdl <= 436 * 1.5  # docs/design.md §12: 436 N
     assert 0.072e-3 / 1.5 <= re <= 0.072e-3 * 1.5  # docs/design.md §12: 0.072 mm without UEF
     assert np.all(np.abs(r[w, 5] - 20.0) < 0.05) and r[:, 6].max() == 0
+
+
+def full_car_matrices(p) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M, C, K and the road input matrix B of the 11-DOF vertical car, written out by hand from
+    the load path of docs/model.md (body heave, pitch, roll; stator and rotor per corner):
+    M q'' + C q' + K q = B z_g, q = (z_c, theta, phi, z_s[4], z_r[4])."""
+    l_theta = np.array([-p.a, -p.a, p.b, p.b])
+    l_phi = np.array([p.T_f, -p.T_f, p.T_r, -p.T_r]) / 2
+    m, c, k = np.zeros((11, 11)), np.zeros((11, 11)), np.zeros((11, 11))
+    b = np.zeros((11, 4))
+    m[0, 0], m[1, 1], m[2, 2] = p.m_c, p.I_y, p.I_x
+    for i in range(4):
+        s, r = 3 + i, 7 + i
+        m[s, s], m[r, r] = p.m_s[i], p.m_r[i]
+        spring = np.zeros(11)  # z_s - z_b, z_b = z_c + l_theta theta + l_phi phi
+        spring[[s, 0, 1, 2]] = 1.0, -1.0, -l_theta[i], -l_phi[i]
+        k += p.k_s[i] * np.outer(spring, spring)
+        c += p.c_s[i] * np.outer(spring, spring)
+        bearing = np.zeros(11)
+        bearing[[s, r]] = 1.0, -1.0
+        k += p.k_r[i] * np.outer(bearing, bearing)
+        k[r, r] += p.k_t[i]
+        b[r, i] = p.k_t[i]
+    k[1, 1] -= p.m_c * p.g * p.h_pc  # the body as a pendulum about its pitch and roll axes
+    k[2, 2] -= p.m_c * p.g * p.h_rc
+    return m, c, k, b
+
+
+def random_response_rms(p, spec: RoadSpec, v: float) -> np.ndarray:
+    """RMS of (z_c, theta, phi) on the random road at speed v (m/s), in the frequency domain:
+    each track's temporal PSD Gd(f/v)/v, the left/right cross-spectrum gamma(n)·Gd/v, the rear
+    wheels the front ones delayed by the wheelbase/v."""
+    m, c, k, b = full_car_matrices(p)
+    f = np.geomspace(spec.n_min * v, spec.n_max * v, 8000)
+    w, n = 2 * np.pi * f, f / v
+    h = np.linalg.solve(-(w**2)[:, None, None] * m + 1j * w[:, None, None] * c + k, b)  # (f, 11, 4)
+    delay = np.exp(-1j * w * p.wheelbase / v)
+    ones, zeros = np.ones_like(delay), np.zeros_like(delay)
+    h_left = np.einsum("fij,fj->fi", h, np.stack([ones, zeros, delay, zeros], 1))
+    h_right = np.einsum("fij,fj->fi", h, np.stack([zeros, ones, zeros, delay], 1))
+    gamma = track_coherence(spec, n)[:, None]
+    s_track = (iso8608_psd(n, spec.effective_gd_n0, spec.n0, spec.waviness) / v)[:, None]
+    s_out = (abs(h_left) ** 2 + abs(h_right) ** 2 + 2 * gamma * (h_left * h_right.conj()).real) * s_track
+    return np.sqrt(np.trapezoid(s_out, f, axis=0))[:3]
+
+
+@pytest.mark.slow
+def test_passive_heave_pitch_and_roll_on_the_isotropic_road_match_the_linear_spectral_calculation():
+    """148 s at 20 m/s on a 3000 m class B isotropic road (one period: every component's share
+    is realised) against the independent frequency-domain RMS of the hand-written linear car."""
+    v, spec = 20.0, RoadSpec(length=3000.0, seed=1, coherence_model="isotropic")
+    veh = Vehicle(P, RoadProfile(spec), constant(v, 148.0))
+    x_index = [IDX["zc"], IDX["pitch"], IDX["roll"]]
+    rec = np.empty((148_000, 3))
+    for k in range(rec.shape[0]):
+        x = veh.state
+        rec[k] = x[x_index]
+        vx = x[IDX["vx"]]
+        resist = 0.5 * P.air_density * P.drag_area * vx * vx + P.tyre.rolling_resistance * VP.m_total * VP.g
+        veh.advance(k * 1e-3, 1e-3, np.full(4, resist * P.wheel_radius / 4 + 100.0 * (v - vx)), Z4)
+    simulated = np.sqrt(np.mean(rec[5000:] ** 2, axis=0))  # after the start transient
+    spectral = random_response_rms(VP, spec, v)
+    print(f"heave/pitch/roll RMS simulated {simulated}, spectral {spectral}")
+    assert simulated == pytest.approx(spectral, rel=0.05)
+    # The coherence matters: with independent tracks the same car rolls > 3x as much.
+    independent = random_response_rms(VP, replace(spec, coherence_model="independent"), v)
+    assert independent[2] > 3.0 * simulated[2] and independent[0] < 0.8 * simulated[0]
 
 
 @pytest.mark.slow

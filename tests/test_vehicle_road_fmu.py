@@ -205,3 +205,25 @@ def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir):
     finally:
         run.free()
     assert "contact is too fast for h_max" in run.log()
+
+
+@pytest.mark.parametrize("track_width", [1.33, 1.5])
+def test_coherence_model_parameter_selects_the_road_and_follows_the_track_width(fmu, unzipdir, track_width):
+    # road_coherence_model 2 = isotropic; road_track_spacing -1 (its default) = (T_f + T_r)/2.
+    ints = {"road_coherence_model": 2}
+    run = _start(fmu, unzipdir, "iso", ints, T_f=track_width, T_r=track_width)
+    try:
+        run.set(**{f"torque_{c}": 20.0 for c in CORNERS})
+        for _ in range(500):
+            run.step(1e-3)
+        s, zg_fl, zg_fr = run.get("distance", "zg_fl", "zg_fr")
+    finally:
+        run.free()
+    road = RoadProfile(RoadSpec(coherence_model="isotropic", track_spacing=track_width))
+    assert (zg_fl, zg_fr) == (
+        pytest.approx(float(road.height(0, s)), rel=1e-12),
+        pytest.approx(float(road.height(1, s)), rel=1e-12),
+    )
+    assert zg_fr != pytest.approx(
+        float(RoadProfile(RoadSpec()).height(1, s)), rel=1e-3
+    )  # not the independent track

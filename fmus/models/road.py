@@ -22,10 +22,14 @@ Construction (see ``docs/model.md``):
   their mean (a shift that leaves the periodogram unchanged), so the fade acts on heights ≈ 0.
 - Domain: ``s ≤ length``; beyond the end a :class:`ValueError` names s and the length (no
   wrap-around).
-- Left/right coherence ρ: the right track uses the left track's amplitudes (so its PSD is the
-  same) and phases ``φ_R,k = φ_L,k + β·u_k`` with ``u_k ~ U(−1, 1)`` and ``sin β / β = ρ``: the
-  expected correlation of the two tracks (and the magnitude of their band-averaged coherence) is
-  ρ at every frequency. ρ = 0 gives ``β = π``: independent tracks; ρ = 1 identical tracks.
+- Left/right coherence (``coherence_model``): the right track has the left track's amplitudes (so
+  exactly the same PSD) and phases ``φ_R,k = φ_L,k + β_k·u_k`` with ``u_k ~ U(−1, 1)`` and
+  ``sin β_k / β_k = γ(n_k)``, so the expected normalised cross-spectrum of the two tracks is γ(n).
+  ``"isotropic"``: γ(n) of two parallel lines ``track_spacing`` apart on one homogeneous
+  isotropic surface whose every line has the ISO PSD (Kamash & Robson 1978; Bogsjö 2007),
+  :func:`isotropic_coherence`: near 1 for wavelengths much longer than the track, → 0 for shorter.
+  ``"constant"``: γ = ``coherence`` at every n. ``"independent"`` (default, until the controllers
+  are retuned on the isotropic road): γ = 0 (β = π).
 """
 
 from __future__ import annotations
@@ -36,14 +40,16 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .jit import kernel
-from .roots import bisect_root
 
 __all__ = [
+    "COHERENCE_MODELS",
     "ISO8608_GD_N0",
     "ROAD_CLASSES",
     "RoadProfile",
     "RoadSpec",
     "iso8608_psd",
+    "isotropic_coherence",
+    "track_coherence",
     "road_from_parameters",
     "road_to_parameters",
     "corner_road",
@@ -53,6 +59,8 @@ __all__ = [
 ISO8608_GD_N0: dict[str, float] = {c: 16e-6 * 4.0**i for i, c in enumerate("ABCDEFGH")}
 #: Road classes in order; ``road_to_parameters`` encodes a class as its index here.
 ROAD_CLASSES: str = "ABCDEFGH"
+#: Left/right coherence models; ``road_to_parameters`` encodes a model as its index here.
+COHERENCE_MODELS: tuple[str, ...] = ("independent", "constant", "isotropic")
 
 
 def _check_real(name: str, value, *, lo: float | None = None, lo_open: bool = False) -> float:
@@ -77,7 +85,9 @@ class RoadSpec:
         octave-band range; at 20 m/s it spans 0.22–57 Hz, above the wheel-hop modes).
     length: profile length in m (300 m covers 10 s at 20 m/s with margin).
     seed: seed of the numpy Generator; same seed → bit-identical profile.
-    coherence: 0 = independent left/right tracks, 1 = identical (module docstring).
+    coherence_model: how the tracks cohere, one of :data:`COHERENCE_MODELS` (module docstring).
+    coherence: the coherence γ of the ``"constant"`` model, 0 = independent .. 1 = identical.
+    track_spacing: m, lateral distance of the two wheel paths (the ``"isotropic"`` model).
     lead_in: m, length of the smooth fade-in after the flat start at s = 0.
     grid_step: m, largest interpolation grid step (≤ 1/(8·n_max): ≥ 8 nodes per shortest wave).
     """
@@ -90,7 +100,9 @@ class RoadSpec:
     n_max: float = 2.83
     length: float = 300.0
     seed: int = 1
+    coherence_model: str = "independent"
     coherence: float = 0.0
+    track_spacing: float = 1.33
     lead_in: float = 2.0
     grid_step: float = 0.02
 
@@ -111,6 +123,11 @@ class RoadSpec:
         c = _check_real("coherence", self.coherence, lo=0.0)
         if c > 1.0:
             raise ValueError(f"coherence must be in [0, 1], got {self.coherence!r}")
+        if not isinstance(self.coherence_model, str) or self.coherence_model not in COHERENCE_MODELS:
+            raise ValueError(
+                f"coherence_model must be one of {list(COHERENCE_MODELS)}, got {self.coherence_model!r}"
+            )
+        _check_real("track_spacing", self.track_spacing, lo=0.0, lo_open=True)
         _check_real("lead_in", self.lead_in, lo=0.0, lo_open=True)
         if not self.lead_in < self.length:
             raise ValueError(f"lead_in must be shorter than length={self.length!r}, got {self.lead_in!r}")
@@ -143,13 +160,61 @@ def _band_variance(gd_n0: float, n0: float, w: float, na: np.ndarray, nb: np.nda
     return gd_n0 * n0**w * (nb ** (1.0 - w) - na ** (1.0 - w)) / (1.0 - w)
 
 
-def _phase_spread(rho: float) -> float:
-    """β in [0, π] with sin(β)/β = ρ (expected cos of the left/right phase offset)."""
-    if rho >= 1.0:
-        return 0.0
-    if rho <= 0.0:
-        return math.pi
-    return bisect_root(lambda b: math.sin(b) / b - rho, 1e-12, math.pi)
+def isotropic_coherence(n, track_spacing: float, waviness: float = 2.0) -> np.ndarray:
+    """Coherence γ(n) of two parallel lines ``track_spacing`` (m) apart on an isotropic surface.
+
+    The surface is the homogeneous isotropic random field whose every straight line has the 1-D
+    PSD ``Gd ∝ n^(−w)``; its 2-D PSD is then ``∝ κ^(−(w+1))`` and the lines' normalised
+    cross-spectrum (real, the tracks being mirror images in distribution) is
+    ``γ(n) = 2^(1−ν) x^ν K_ν(x) / Γ(ν)``, ``ν = w/2``, ``x = 2π·n·track_spacing`` (Kamash &
+    Robson 1978; Bogsjö 2007; for ISO's w = 2, ``γ = x·K₁(x)``). γ → 1 as n → 0, falls
+    monotonically, ≈ 0.5 at a wavelength of ≈ 6 track widths. n in cycles/m.
+    """
+    n = np.asarray(n, dtype=float)
+    nu = 0.5 * waviness
+    x = 2.0 * math.pi * n * track_spacing
+    gamma = np.ones_like(x)
+    small = x < 1e-12
+    big = x > 700.0  # exp(−x) underflows: γ = 0
+    gamma[big] = 0.0
+    mid = ~small & ~big
+    if np.any(mid):
+        # K_ν(x) = ∫₀^∞ exp(−x·cosh t)·cosh(ν t) dt; the trapezoid rule is spectrally accurate on this
+        # smooth, doubly-exponentially decaying integrand (and needs no scipy.special at FMU start-up).
+        xm = x[mid]
+        t_max = np.arccosh(np.maximum(745.0 / xm, 1.0)) + 1.0
+        u = np.linspace(0.0, 1.0, 257)
+        t = t_max[:, None] * u[None, :]
+        f = np.exp(-xm[:, None] * np.cosh(t)) * np.cosh(nu * t)
+        k_nu = t_max * (u[1] - u[0]) * (f.sum(axis=1) - 0.5 * (f[:, 0] + f[:, -1]))
+        gamma[mid] = np.minimum(2.0 ** (1.0 - nu) * xm**nu * k_nu / math.gamma(nu), 1.0)
+    return gamma
+
+
+def track_coherence(spec: RoadSpec, n) -> np.ndarray:
+    """The coherence γ(n) between the left and right tracks of ``spec`` (cycles/m → 1)."""
+    n = np.asarray(n, dtype=float)
+    if spec.coherence_model == "isotropic":
+        return isotropic_coherence(n, spec.track_spacing, spec.waviness)
+    if spec.coherence_model == "constant":
+        return np.full_like(n, float(spec.coherence))
+    return np.zeros_like(n)
+
+
+def _phase_spread(gamma: np.ndarray) -> np.ndarray:
+    """β in [0, π] with sin(β)/β = γ, element-wise (so that E[cos(β·u)] = γ for u ~ U(−1, 1))."""
+    gamma = np.asarray(gamma, dtype=float)
+    lo = np.zeros_like(gamma)
+    hi = np.full_like(gamma, math.pi)
+    for _ in range(60):  # bisection on the monotone sinc over [0, π]: 60 halvings reach round-off
+        mid = 0.5 * (lo + hi)
+        too_coherent = np.sinc(mid / math.pi) > gamma
+        lo = np.where(too_coherent, mid, lo)
+        hi = np.where(too_coherent, hi, mid)
+    beta = 0.5 * (lo + hi)
+    beta[gamma >= 1.0] = 0.0
+    beta[gamma <= 0.0] = math.pi
+    return beta
 
 
 class RoadProfile:
@@ -190,7 +255,7 @@ class RoadProfile:
         rng = np.random.default_rng(spec.seed)
         phi_left = rng.uniform(0.0, 2.0 * np.pi, k.size)
         u = rng.uniform(-1.0, 1.0, k.size)  # drawn after the left phases, which thus do not depend on ρ
-        phi_right = phi_left + _phase_spread(spec.coherence) * u
+        phi_right = phi_left + _phase_spread(track_coherence(spec, self.frequencies)) * u
         self.phases = np.vstack([phi_left, phi_right])
 
         # Nodal values and exact slopes of the periodic sum by inverse FFT (node n_int = node 0).
@@ -315,20 +380,25 @@ _ROAD_PARAMS = {
     "road_n_max": "n_max",
     "road_length": "length",
     "road_seed": "seed",
+    "road_coherence_model": "coherence_model",
     "road_coherence": "coherence",
+    "road_track_spacing": "track_spacing",
     "road_lead_in": "lead_in",
     "road_grid_step": "grid_step",
 }
 
 
 def road_to_parameters(spec: RoadSpec) -> dict[str, float | int]:
-    """Flat FMU parameters of a road: ``road_class`` as index 0..7 (A..H), ``road_gd_n0`` = −1 when
-    the class decides, ``road_seed`` an integer, every other value a float in SI units."""
+    """Flat FMU parameters of a road: ``road_class`` as index 0..7 (A..H), ``road_coherence_model``
+    as index into :data:`COHERENCE_MODELS`, ``road_gd_n0`` = −1 when the class decides,
+    ``road_seed`` an integer, every other value a float in SI units."""
     out: dict[str, float | int] = {}
     for key, field_name in _ROAD_PARAMS.items():
         v = getattr(spec, field_name)
         if field_name == "road_class":
             out[key] = ROAD_CLASSES.index(v)
+        elif field_name == "coherence_model":
+            out[key] = COHERENCE_MODELS.index(v)
         elif field_name == "gd_n0":
             out[key] = -1.0 if v is None else float(v)
         elif field_name == "seed":
@@ -358,6 +428,12 @@ def road_from_parameters(d: dict[str, float | int]) -> RoadSpec:
             if not 0 <= i < len(ROAD_CLASSES):
                 raise ValueError(f"{key} must be 0..{len(ROAD_CLASSES) - 1} (A..H), got {v!r}")
             kw[field_name] = ROAD_CLASSES[i]
+        elif field_name == "coherence_model":
+            i = _as_int(key, v)
+            if not 0 <= i < len(COHERENCE_MODELS):
+                names = ", ".join(f"{j} {m}" for j, m in enumerate(COHERENCE_MODELS))
+                raise ValueError(f"{key} must be one of {names}; got {v!r}")
+            kw[field_name] = COHERENCE_MODELS[i]
         elif field_name == "gd_n0":
             kw[field_name] = None if v == -1 else v
         elif field_name == "seed":

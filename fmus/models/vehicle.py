@@ -52,6 +52,7 @@ __all__ = [
     "vehicle_from_parameters",
     "VERTICAL_PARAMETERS",
     "VEHICLE_PARAMETERS",
+    "TRACK_SPACING_OF_THE_VEHICLE",
     "STATE_NAMES",
     "rcf",
     "no_uef",
@@ -885,6 +886,8 @@ VERTICAL_PARAMETERS = (
 )  # fmt: skip
 VEHICLE_PARAMETERS = tuple(f.name for f in fields(VehicleParams) if f.name not in ("vertical", "tyre"))
 _ROAD_PARAMETERS = tuple(road_to_parameters(RoadSpec()))
+#: ``road_track_spacing`` value meaning "the wheel paths are the vehicle's: (T_f + T_r)/2".
+TRACK_SPACING_OF_THE_VEHICLE = -1.0
 _SCENARIO_PARAMETERS = tuple(scenario_to_parameters(Scenario("x", "constant", 1.0, 1.0, duration=1.0)))
 
 
@@ -905,6 +908,9 @@ def vehicle_from_parameters(values) -> Vehicle:
     )
     tyre = MagicFormula(**{f.name: float(g(f"tyre_{f.name}")) for f in fields(MagicFormula)})
     params = VehicleParams(vertical=vertical, tyre=tyre, **{n: float(g(n)) for n in VEHICLE_PARAMETERS})
-    road = RoadProfile(road_from_parameters({n: g(n) for n in _ROAD_PARAMETERS}))
+    road_values = {n: g(n) for n in _ROAD_PARAMETERS}
+    if road_values["road_track_spacing"] == TRACK_SPACING_OF_THE_VEHICLE:
+        road_values["road_track_spacing"] = 0.5 * (vertical.T_f + vertical.T_r)
+    road = RoadProfile(road_from_parameters(road_values))
     scenario = scenario_from_parameters({n: g(n) for n in _SCENARIO_PARAMETERS})
     return Vehicle(params, road, scenario)

@@ -17,6 +17,7 @@ from ..models.scenario import PAPER_SCENARIOS, scenario_to_parameters
 from ..models.tyre import MagicFormula
 from ..models.vehicle import (
     OUTPUT_NAMES,
+    TRACK_SPACING_OF_THE_VEHICLE,
     VEHICLE_PARAMETERS,
     VERTICAL_PARAMETERS,
     LinearUef,
@@ -97,7 +98,22 @@ ROAD: dict[str, tuple[str | None, str, str]] = {
     "road_n_max": ("1/m", "Highest generated spatial frequency (cycles/m)", "Real"),
     "road_length": ("m", "Road length; driving beyond it fails the step", "Real"),
     "road_seed": (None, "Seed of the random phases (same seed: same road)", "Integer"),
-    "road_coherence": ("1", "Left/right track coherence, 0 independent .. 1 identical", "Real"),
+    "road_coherence_model": (
+        None,
+        "Left/right track coherence model: 0 independent, 1 constant road_coherence, "
+        "2 isotropic surface (coherence falling with n*road_track_spacing; Kamash & Robson)",
+        "Integer",
+    ),
+    "road_coherence": (
+        "1",
+        "Left/right coherence of road_coherence_model 1: 0 independent .. 1 identical",
+        "Real",
+    ),
+    "road_track_spacing": (
+        "m",
+        "Distance of the two wheel paths (model 2); -1: the vehicle's (T_f + T_r)/2",
+        "Real",
+    ),
     "road_lead_in": ("m", "Length of the smooth fade-in after the flat start at s = 0", "Real"),
     "road_grid_step": ("m", "Interpolation grid step of the profile", "Real"),
 }
@@ -192,6 +208,7 @@ class VehicleRoad(IwmSlave):
         scenario = PAPER_SCENARIOS[DEFAULT_SCENARIO]
 
         starts = road_to_parameters(RoadSpec()) | scenario_to_parameters(scenario)
+        starts["road_track_spacing"] = TRACK_SPACING_OF_THE_VEHICLE
         for name, (unit, text, kind) in (ROAD | SCENARIO).items():
             start = int(starts[name]) if kind == "Integer" else float(starts[name])
             self.declare(name, "parameter", unit, text, start=start, kind=kind)
