@@ -321,8 +321,9 @@ class DmpcController:
         )
 
     def _solve_centralised(self, x0, w, start) -> np.ndarray:
-        pb = self.problem
-        u, iters = self._central().solve(pb.gradient(x0, w), pb.constraint_offset(x0, w))
+        pb, qp = self.problem, self._central()
+        qp.resume()
+        u, iters = qp.solve(pb.gradient(x0, w), pb.constraint_offset(x0, w))
         failures = 0
         if u is None:
             u, failures = start, 1
@@ -340,6 +341,8 @@ class DmpcController:
         ``ũ + (ũ* − ũ)/M``, which never raises it (Jensen).
         """
         pb, qps = self.problem, self._corners()
+        for qp in qps:
+            qp.resume()
         g = pb.gradient(x0, w)
         z0 = pb.constraint_offset(x0, w)
         free = pb.free_cost(x0, w)

@@ -1,5 +1,12 @@
 """OSQP for the suspension MPC: one soft-constrained QP per corner (or one centralised), set up
-once, warm-started, updated with new vectors in place, deterministic settings."""
+once, warm-started, updated with new vectors in place, deterministic settings.
+
+A :class:`SoftQp` pickles (an FMU state, fmus/slaves/base.py): OSQP's workspace cannot be read,
+so the solver is rebuilt from its setup data, its current step size rho set, and the warm start
+made exact by construction: each control period starts (:meth:`SoftQp.resume`) from the last
+solution's primal and dual (primal zero after a failure), which a state carries as plain arrays,
+never from OSQP's internal iterate, so a restored solver continues bit for bit as the original.
+"""
 
 from __future__ import annotations
 
@@ -55,21 +62,67 @@ class SoftQp:
         ).tocsc()
         p = sp.block_diag([sp.csc_matrix(np.triu(h)), params.soft_quadratic * sp.eye(n_slack)]).tocsc()
         self.q = np.concatenate([np.zeros(nu), np.full(n_slack, params.soft_linear)])
-        self.solver = osqp.OSQP()
-        inf = self.solver.constant("OSQP_INFTY")  # OSQP's own infinity: no clipping needed later
+        inf = osqp.OSQP().constant("OSQP_INFTY")  # OSQP's own infinity: no clipping needed later
         self.l = np.concatenate(
             [np.full(nu, -bound), np.full(self.nrow, -inf), np.zeros(self.nrow), np.zeros(n_slack)]
         )
         self.u = np.concatenate(
             [np.full(nu, bound), np.zeros(self.nrow), np.full(self.nrow, inf), np.full(n_slack, inf)]
         )
-        self.solver.setup(p, self.q, a, self.l, self.u, **osqp_settings(params))
+        self._setup_data = (p, self.q.copy(), a, self.l.copy(), self.u.copy(), osqp_settings(params))
+        self.run_time = 0.0  # s, OSQP's own solve time summed (benchmarks only; never an output)
+        self._solved = False  # a solution exists to warm-start from
+        self._restarted = False  # the primal was restarted from zero since
+        self._start: tuple[np.ndarray, np.ndarray] | None = None  # restored warm start, not yet used
+        self._make_solver()
+
+    def _make_solver(self) -> None:
+        p, q, a, l, u, settings = self._setup_data
+        self.solver = osqp.OSQP()
+        self.solver.setup(p, q, a, l, u, **settings)
         # The public update()/solve() of osqp 1.x add ~25 µs of Python per call (infinity look-ups,
         # an info namespace): call the extension object directly when it is there (osqp < 2).
-        self.run_time = 0.0  # s, OSQP's own solve time summed (benchmarks only; never an output)
         self._core = getattr(self.solver, "_solver", None)
         if not all(hasattr(self._core, k) for k in ("update_data_vec", "solve", "info", "solution")):
             self._core = None
+
+    # -- state: what a snapshot carries instead of OSQP's workspace --------------------------------
+    def _rho(self) -> float:
+        return float(self.solver._solver.get_settings().rho)
+
+    def _warm_start(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The primal and dual the next period starts from (None: never solved, cold start)."""
+        if self._start is not None:
+            return self._start
+        if not self._solved:
+            return None
+        sol = self.solver._solver.solution
+        x = np.zeros(self.nu + self.ns) if self._restarted else np.array(sol.x, dtype=float)
+        y = np.array(sol.y, dtype=float)
+        if not math.isfinite(y.sum()):
+            y = np.zeros_like(y)
+        return x, y
+
+    def resume(self) -> None:
+        """Start a control period: warm-start OSQP from :meth:`_warm_start` (called once per
+        period, before its first solve), so the period's result depends only on plain data."""
+        start = self._warm_start()
+        self._start = None
+        if start is not None:
+            self.solver._solver.warm_start(*start)
+
+    def __getstate__(self) -> dict:
+        state = {k: v for k, v in self.__dict__.items() if k not in ("solver", "_core")}
+        state["_start"] = self._warm_start()
+        state["_rho_now"] = self._rho()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        rho = state.pop("_rho_now")
+        self.__dict__.update(state)
+        self._make_solver()  # the same setup as the original's, then its current step size
+        if rho != self._rho():
+            self.solver._solver.update_rho(rho)
 
     def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
         """Keep the data vectors in the given (contiguous) arrays from now on, e.g. rows of the
@@ -94,6 +147,7 @@ class SoftQp:
     def restart(self) -> None:
         """Restart the primal from zero, keep the duals (re-growing them is what ADMM is slow at)."""
         self.solver.warm_start(x=np.zeros(self.nu + self.ns))
+        self._restarted = True
 
     def solve_prepared(self) -> tuple[np.ndarray | None, int]:
         """Solve with the data vectors as they are; ``(OSQP's x, iterations)``, x None (and the
@@ -108,7 +162,9 @@ class SoftQp:
             res = self.solver.solve(raise_error=False)
             info, x = res.info, res.x
         self.run_time += info.run_time
+        self._solved = True
         if info.status_val not in _OK_VALUES or x is None:
             self.restart()
             return None, int(info.iter)
+        self._restarted = False
         return x, int(info.iter)

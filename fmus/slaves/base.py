@@ -20,12 +20,26 @@ crashes the host later. A refused value (non-finite input or parameter, a parame
 initialization), invalid parameters or a failing step are logged with status error, naming the
 instance and variable, and mark the instance failed: every later ``fmi2DoStep`` returns
 ``fmi2Discard`` with the reason, and outputs read as NaN.
+
+FMU state (``fmi2GetFMUstate``/``fmi2SetFMUstate``/``fmi2SerializeFMUstate``): pythonfmu 0.7.0
+keeps whatever ``_get_fmu_state`` returns as the opaque ``fmi2FMUstate`` and hands it back to
+``_set_fmu_state``; its serialization calls the class's ``_fmu_state_to_bytes`` and
+``_fmu_state_from_bytes``. Here a state is an :class:`FmuState`: the pickled instance attributes
+(everything but the declaration structure: the model objects, the controller's memory, the
+parameters, flags, the failure) and a copy of the buffer :attr:`IwmSlave.reals` (inputs, outputs,
+locals), pickled by :func:`dump_state`, which keeps numpy views views of the same memory. Model
+objects that hold something pickle cannot capture (OSQP's solver) define ``__getstate__`` and
+``__setstate__`` themselves (fmus/models/qp.py). States carry the FMU's package and variable
+signature; one from another FMU, or bytes that are not a state, are refused (logged as an error,
+instance failed). Deserializing unpickles: load only states this FMU serialized.
 """
 
 from __future__ import annotations
 
 import datetime
+import io
 import math
+import pickle
 import uuid
 from dataclasses import dataclass, field
 from xml.etree.ElementTree import Element, SubElement
@@ -38,9 +52,84 @@ from pythonfmu.variables import Boolean, Integer, Real
 from ..models import jit
 from .units import UNITS, base_unit_exponents
 
-__all__ = ["IwmSlave", "Var"]
+__all__ = ["FmuState", "IwmSlave", "Var", "dump_state", "load_state"]
 
 GENERATION_TOOL = "iwm-cosim fmus/build.py (pythonfmu 0.7.0 runtime)"
+
+# Instance attributes that are the declaration structure (fixed at instantiation, or caches of it),
+# not state: an FMU state carries every other attribute.
+_STRUCTURE = frozenset(
+    (
+        "vars", "instance_name", "resources", "visible", "log_queue", "guid", "author", "license",
+        "version", "copyright", "modelName", "description", "default_experiment", "declared",
+        "_reals", "_buffered", "_outputs", "_fast_get", "_fast_set", "_views",
+    )
+)  # fmt: skip
+_STATE_MAGIC = b"iwm-cosim FMU state 1\n"
+
+
+class _ViewPickler(pickle.Pickler):
+    """Pickles a numpy view as (its root array, offset, shape, strides), so that arrays sharing
+    memory still share it after unpickling (a model keeps views of its state vector)."""
+
+    def reducer_override(self, obj):
+        if type(obj) is np.ndarray and isinstance(obj.base, np.ndarray):
+            root = obj.base
+            while isinstance(root.base, np.ndarray):
+                root = root.base
+            if root.base is None:
+                offset = obj.__array_interface__["data"][0] - root.__array_interface__["data"][0]
+                return _rebuild_view, (root, offset, obj.shape, obj.strides, obj.dtype, obj.flags.writeable)
+        if type(obj) is memoryview and isinstance(obj.obj, np.ndarray) and obj.nbytes == obj.obj.nbytes:
+            # jit.view on the plain-Python path: a memoryview of a whole array
+            return memoryview, (obj.obj,)
+        return NotImplemented
+
+
+def _rebuild_view(root, offset, shape, strides, dtype, writeable):
+    out = np.ndarray(shape, dtype, buffer=root, offset=offset, strides=strides)
+    out.flags.writeable = writeable
+    return out
+
+
+def dump_state(obj) -> bytes:
+    """Pickle ``obj`` keeping numpy views (and whole-array memoryviews) aliased to their arrays."""
+    buf = io.BytesIO()
+    _ViewPickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(obj)
+    return buf.getvalue()
+
+
+def load_state(data: bytes):
+    """The object :func:`dump_state` pickled."""
+    return pickle.loads(data)
+
+
+@dataclass(frozen=True)
+class FmuState:
+    """One saved FMU state: ``signature`` names the FMU (bundle package and variables), ``data``
+    the pickled attributes and buffer; ``error`` says why a deserialized state is unusable."""
+
+    signature: str
+    data: bytes
+    error: str | None = None
+
+    def to_bytes(self) -> bytes:
+        sig = self.signature.encode()
+        return _STATE_MAGIC + len(sig).to_bytes(4, "little") + sig + self.data
+
+    @classmethod
+    def from_bytes(cls, raw: bytes) -> FmuState:
+        """The state serialized by :meth:`to_bytes`; never raises (an unusable one has ``error``)."""
+        raw = bytes(raw)
+        head = len(_STATE_MAGIC)
+        if not raw.startswith(_STATE_MAGIC) or len(raw) < head + 4:
+            return cls("", b"", f"{len(raw)} bytes that are not a serialized iwm-cosim FMU state")
+        n = int.from_bytes(raw[head : head + 4], "little")
+        try:
+            sig = raw[head + 4 : head + 4 + n].decode()
+        except UnicodeDecodeError:
+            return cls("", b"", "a serialized FMU state with a corrupt signature")
+        return cls(sig, raw[head + 4 + n :])
 
 
 @dataclass
@@ -379,6 +468,48 @@ class IwmSlave(Fmi2Slave):
         except Exception as exc:  # noqa: BLE001
             self.fail(f"fmi2SetBoolean{list(vrs)}: {type(exc).__name__}: {exc}")
 
+    # -- FMU state (pythonfmu calls these; none may raise, see the module docstring) ----------------
+    def state_signature(self) -> str:
+        """What a state must match to be set here: the bundle package and the variables."""
+        return f"{type(self).__module__}|{self._signature()}"
+
+    def _get_fmu_state(self) -> FmuState:
+        attrs = {k: v for k, v in self.__dict__.items() if k not in _STRUCTURE}
+        try:
+            data = dump_state((attrs, self.reals.copy()))
+        except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
+            self.fail(f"fmi2GetFMUstate: the state cannot be captured: {type(exc).__name__}: {exc}")
+            return FmuState(self.state_signature(), b"", f"capturing failed: {type(exc).__name__}: {exc}")
+        return FmuState(self.state_signature(), data)
+
+    def _set_fmu_state(self, state) -> None:
+        if not isinstance(state, FmuState):
+            self.fail(f"fmi2SetFMUstate: {type(state).__name__} is not a state of this FMU")
+            return
+        if state.error is not None:
+            self.fail(f"fmi2SetFMUstate: {state.error}")
+            return
+        if state.signature != self.state_signature():
+            self.fail(f"fmi2SetFMUstate: the state is one of another FMU ({state.signature.split('|')[0]})")
+            return
+        try:
+            attrs, reals = load_state(state.data)
+        except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
+            self.fail(f"fmi2SetFMUstate: the state cannot be restored: {type(exc).__name__}: {exc}")
+            return
+        self.reals[:] = reals  # in place: the views onto the buffer stay valid
+        for name in [k for k in self.__dict__ if k not in _STRUCTURE and k not in attrs]:
+            del self.__dict__[name]  # set after the state was taken
+        self.__dict__.update(attrs)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return state.to_bytes() if isinstance(state, FmuState) else b""
+
+    @staticmethod
+    def _fmu_state_from_bytes(raw: bytes) -> FmuState:
+        return FmuState.from_bytes(raw)
+
     # -- model description --------------------------------------------------------------------
     def to_xml(self, model_options: dict | None = None) -> Element:
         """The complete FMI 2.0 co-simulation modelDescription of this slave."""
@@ -410,8 +541,8 @@ class IwmSlave(Fmi2Slave):
                 canInterpolateInputs="false",
                 canBeInstantiatedOnlyOncePerProcess="false",
                 canNotUseMemoryManagementFunctions="true",
-                canGetAndSetFMUstate="false",
-                canSerializeFMUstate="false",
+                canGetAndSetFMUstate="true",
+                canSerializeFMUstate="true",
             ),
         )
         units = sorted({v.unit for v in variables if v.unit is not None})
