@@ -28,7 +28,7 @@ from .errors import SimulationError, UserError
 from .slave import FmuFile, RealBuffer, Slave
 from .ssp import Parameter, ParameterBinding, System
 
-__all__ = ["Execution", "ParameterValue"]
+__all__ = ["Execution", "ExecutionState", "ParameterValue"]
 
 KINDS = {
     "input": "input",
@@ -137,6 +137,14 @@ class _Unit:
             time=t,
             instance=producer.name,
         )
+
+
+class ExecutionState:
+    """A snapshot of a running :class:`Execution` (:meth:`Execution.save_state`): every
+    instance's FMU state and the master's own (time, step count, the connected outputs)."""
+
+    def __init__(self, time: float, steps_done: int, g: np.ndarray, fmu_states: dict):
+        self.time, self.steps_done, self.g, self.fmu_states = time, steps_done, g, fmu_states
 
 
 class Execution:
@@ -548,17 +556,47 @@ class Execution:
         if observer is not None:
             observer.sample(self.start_time)
         every = progress_every or max(1, n_steps // 100)
-        t0, h, alg = self.start_time, self.step_size, self._algorithm
         rec = observer.every if observer is not None else 0
         for k in range(n_steps):
-            alg.macro_step(k, t0 + k * h, h, n_steps)
-            self.steps_done = k + 1
-            self.time = t0 + (k + 1) * h
+            self.macro_step(n_steps)
             if rec and (k + 1) % rec == 0:
                 observer.sample(self.time)
             if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
                 progress(k + 1, n_steps, self.time)
         return n_steps
+
+    def macro_step(self, n_steps: int) -> float:
+        """Take macro step number :attr:`steps_done` of a run of ``n_steps`` (after
+        :meth:`initialize`); returns the time reached (s)."""
+        k, h = self.steps_done, self.step_size
+        self._algorithm.macro_step(k, self.start_time + k * h, h, n_steps)
+        self.steps_done = k + 1
+        self.time = self.start_time + (k + 1) * h
+        return self.time
+
+    # -- rollback (every FMU must declare canGetAndSetFMUstate) ----------------------------------
+    def save_state(self) -> ExecutionState:
+        """Snapshot every instance and the master; free it with :meth:`free_state`."""
+        states = {}
+        try:
+            for name, slave in self.slaves.items():
+                states[name] = slave.get_state()
+        except BaseException:
+            self.free_state(ExecutionState(self.time, self.steps_done, self.g, states))
+            raise
+        return ExecutionState(self.time, self.steps_done, self.g.copy(), states)
+
+    def restore_state(self, state: ExecutionState) -> None:
+        """Return to ``state`` (the state stays valid: restore it again, or free it)."""
+        for name, slave in self.slaves.items():
+            slave.set_state(state.fmu_states[name])
+        self.g[:] = state.g  # in place: the units' output buffers are views of it
+        self.time, self.steps_done = state.time, state.steps_done
+
+    def free_state(self, state: ExecutionState) -> None:
+        for name, s in list(state.fmu_states.items()):
+            self.slaves[name].free_state(s)
+            del state.fmu_states[name]
 
     def get(self, component: str, name: str):
         """The current value of ``component.name`` (after initialization)."""

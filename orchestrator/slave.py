@@ -395,6 +395,34 @@ class Slave:
         if status > 1:
             raise self._fail(FMICallException("fmi2DoStep", status), "fmi2DoStep", time)
 
+    # -- FMU state (fmi2GetFMUstate & co.; the FMU must declare canGetAndSetFMUstate) ------------
+    def get_state(self):
+        """The instance's current state (an opaque fmi2FMUstate; free it with :meth:`free_state`)."""
+        return self._state_call("fmi2GetFMUstate", self.fmu.getFMUstate)
+
+    def set_state(self, state) -> None:
+        """Restore a state from :meth:`get_state` or :meth:`deserialize_state`."""
+        self._state_call("fmi2SetFMUstate", self.fmu.setFMUstate, state)
+        if self.has_error():  # our FMUs refuse a foreign state by logging, then failing the instance
+            raise SimulationError(f"{self.label}: {self.reason()}", instance=self.name)
+
+    def free_state(self, state) -> None:
+        self._state_call("fmi2FreeFMUstate", self.fmu.freeFMUstate, state)
+
+    def serialize_state(self, state) -> bytes:
+        return bytes(self._state_call("fmi2SerializeFMUstate", self.fmu.serializeFMUstate, state))
+
+    def deserialize_state(self, data: bytes):
+        return self._state_call("fmi2DeSerializeFMUstate", self.fmu.deSerializeFMUstate, data)
+
+    def _state_call(self, what: str, fn, *args):
+        if not (self.fmu_file.md.coSimulation.canGetAndSetFMUstate or what == "fmi2FreeFMUstate"):
+            raise UserError(f"{self.label}: the FMU cannot get and set its state (canGetAndSetFMUstate)")
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            raise self._fail(exc, what, None) from None
+
     def free(self) -> None:
         """Terminate (if initialized) and free the instance; never raises, safe to call twice."""
         if self.fmu is None or self.freed:
