@@ -57,12 +57,14 @@ def started(request, tmp_path_factory):
     r.free()
 
 
-def test_every_fmu_declares_it_can_get_set_and_serialize_its_state():
+def test_every_fmu_declares_the_capabilities_design_md_states():
     from fmpy import read_model_description
 
     for name in FMUS:
         cs = read_model_description(str(built_fmu(name))).coSimulation
         assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate, name
+        assert cs.canNotUseMemoryManagementFunctions and cs.canHandleVariableCommunicationStepSize, name
+        assert not cs.canInterpolateInputs, name
 
 
 def test_a_restored_state_replays_bit_for_bit_in_the_same_and_a_fresh_instance(started, tmp_path):
