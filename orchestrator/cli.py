@@ -130,6 +130,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser(
+        "export",
+        help="write one variant and scenario as a single-system SSP for other tools",
+        description="Write a ready-to-run single-system SSP (SystemStructure.ssd, the FMUs it "
+        "needs, the variant's bindings, the scenario and the overrides applied) that libcosim, "
+        "Ecos and fmpy run (README, 'Using the SSP in other tools').",
+    )
+    ssp_arg(p)
+    p.add_argument(
+        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
+    )
+    p.add_argument("--scenario", metavar="NAME", help="scenario parameter set (see `iwm-cosim scenarios`)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="COMP.PARAM=VALUE",
+        help="override a parameter (repeatable), as in `iwm-cosim run`",
+    )
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser(
         "validate",
         help="validate SSP archives/folders and FMUs",
         description="Validate SSPs (every SSD/SSV against the SSP 1.0 schemas, every variant "
@@ -455,6 +478,28 @@ def cmd_sweep(args) -> int:
     for r in failed:
         print(f"{PROG} sweep: point failed: {r.get('error')}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def cmd_export(args) -> int:
+    from .export import export
+
+    with contextlib.redirect_stdout(sys.stderr):
+        summary = export(
+            args.ssp,
+            args.out,
+            variant=args.variant,
+            scenario=args.scenario,
+            overrides=args.set,
+            note=_say("export"),
+        )
+    if args.json:
+        _emit(summary | {"status": "ok"})
+    else:
+        print(
+            f"wrote {summary['out']}: {summary['variant']} / {summary['scenario'] or '(no scenario)'}, "
+            f"{summary['stop_time']:g} s at {summary['step_size']:g} s"
+        )
+    return 0
 
 
 def cmd_validate(args) -> int:

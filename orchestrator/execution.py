@@ -396,6 +396,11 @@ class Execution:
                 out[name] = pv.value
         return out
 
+    def bound_values(self, component: str) -> dict[str, object]:
+        """The values the bindings, the scenario and overrides give ``component``'s variables (its
+        FMU's own start values left out), in the order they were first set."""
+        return {name: pv.value for (comp, name), pv in self._values.items() if comp == component}
+
     def inputs(self, component: str) -> list[str]:
         return [v.name for v in self.fmus[component].md.modelVariables if v.causality == "input"]
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from .errors import UserError
 
-__all__ = ["pack", "main", "ARCHIVE"]
+__all__ = ["pack", "write_zip", "main", "ARCHIVE"]
 
 ROOT = Path(__file__).resolve().parents[1]
 ARCHIVE = "IwmEv.ssp"
@@ -38,6 +38,17 @@ def _fmu_sources(ssd: Path) -> list[str]:
 
     root = parse_xml(ssd.read_bytes(), str(ssd))
     return sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
+
+
+def write_zip(path: str | Path, members: dict[str, bytes]) -> None:
+    """Write ``members`` (archive name -> bytes) to the zip ``path``: sorted, deflated, dated
+    1980-01-01, so the same members give the same bytes."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname in sorted(members):
+            info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, members[arcname])
 
 
 def pack(
@@ -72,12 +83,7 @@ def pack(
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".packing-", suffix=".ssp")
     os.close(fd)
     try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-            for arcname in sorted(members):
-                info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                zf.writestr(info, members[arcname].read_bytes())
+        write_zip(tmp, {k: p.read_bytes() for k, p in members.items()})
         validate_ssp(tmp)
         for variant in sorted(v[:-4] for v in members if v.endswith(".ssd")):
             Execution(read_system(tmp, variant)).close()

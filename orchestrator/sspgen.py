@@ -22,7 +22,8 @@ Wiring, per corner ``c``: ``vehicle.ecc_c -> uef_c.ecc``; ``drive_c.{i_a,i_b,i_c
 uef_c``; ``uef_c.{force,stiffness} -> vehicle.{f_uef_c,k_uef_c}``; ``uef_c.force ->
 controller.f_uef_c``; ``drive_c.torque -> vehicle.torque_c``; ``vehicle.{v_ref,vx,omega_c} ->
 drive_c.{v_ref,vx,omega}``; every other controller input from the vehicle output of the same
-name; ``controller.f_act_c -> vehicle.f_act_c``. A name the FMUs do not have is an error: the
+name; ``controller.f_act_c -> vehicle.f_act_c``. In ``Passive`` the vehicle's ``f_act_c`` are
+no connectors but an inline binding of 0 (``passive_tie_off``): every declared input is fed. A name the FMUs do not have is an error: the
 generator never writes a dangling connection.
 """
 
@@ -49,6 +50,7 @@ DESCRIPTIONS = {
     "Passive": "In-wheel-motor EV with the passive suspension (no controller)",
 }
 TOOL = "iwm-cosim orchestrator/sspgen.py"
+TIE_OFF = "passive_tie_off"  # the Passive variant's inline binding of the vehicle's f_act_<c> = 0
 
 
 class GenerationError(Exception):
@@ -138,18 +140,35 @@ def _parameter_set(f: _Fmu, exclude: set[str]) -> bytes:
     )
 
 
+def _tie_off(veh: _Fmu) -> list[tuple]:
+    """Without a controller, the vehicle's ``f_act_<c>`` inputs are not connectors of the SSD
+    (a declared input nothing feeds breaks other tools: fmpy 0.3.32's ``simulate_ssp`` feeds it
+    another connector's value) and are bound to an explicit 0 instead."""
+    return [(n, "Real", 0.0, veh.variables[n].unit) for n in veh.names("input") if n.startswith("f_act_")]
+
+
 def _components(fmus: dict[str, _Fmu], controller: str | None) -> list[Comp]:
-    def comp(name, model, description):
+    def comp(name, model, description, drop=(), extra=()):
         f = fmus[model]
         return Comp(
             name,
             f"resources/{model}.fmu",
-            f.connectors(),
-            [Binding(source=f"resources/parameters/{model}.ssv")],
+            [c for c in f.connectors() if c[0] not in drop],
+            [Binding(source=f"resources/parameters/{model}.ssv"), *extra],
             description=description,
         )
 
-    comps = [comp("vehicle", VEHICLE, "Vehicle, tyres, road and driving scenario")]
+    veh = fmus[VEHICLE]
+    tie = [] if controller else _tie_off(veh)
+    comps = [
+        comp(
+            "vehicle",
+            VEHICLE,
+            "Vehicle, tyres, road and driving scenario",
+            drop={t[0] for t in tie},
+            extra=[Binding(parameters=tie, name=TIE_OFF)] if tie else [],
+        )
+    ]
     comps += [comp(f"uef_{c}", UEF, f"Air-gap field and UEF of the {CORNER_NAMES[c]} motor") for c in CORNERS]
     comps += [comp(f"drive_{c}", DRIVE, f"DPCC drive of the {CORNER_NAMES[c]} motor") for c in CORNERS]
     if controller:
