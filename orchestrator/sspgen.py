@@ -23,8 +23,8 @@ uef_c``; ``uef_c.{force,stiffness} -> vehicle.{f_uef_c,k_uef_c}``; ``uef_c.force
 controller.f_uef_c``; ``drive_c.torque -> vehicle.torque_c``; ``vehicle.{v_ref,vx,omega_c} ->
 drive_c.{v_ref,vx,omega}``; every other controller input from the vehicle output of the same
 name; ``controller.f_act_c -> vehicle.f_act_c``. In ``Passive`` the vehicle's ``f_act_c`` are
-no connectors but an inline binding of 0 (``passive_tie_off``): every declared input is fed. A name the FMUs do not have is an error: the
-generator never writes a dangling connection.
+no connectors but an inline binding of 0 (``passive_tie_off``): every declared input is fed.
+A name the FMUs do not have is an error: the generator never writes a dangling connection.
 """
 
 from __future__ import annotations

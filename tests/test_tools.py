@@ -1,0 +1,215 @@
+"""Our SSP in other FMI tools: libcosim (libcosimpy), Ecos (ecospy) and fmpy's ``simulate_ssp``,
+on archives written by ``iwm-cosim export``; every row of the README's tool table is asserted
+here ("Using the SSP in other tools").
+
+Each tool runs in its own process (tests/tool_runs.py). The reference is ``iwm-cosim run
+--algorithm jacobi --coupling jacobian`` on the original SSP with the same variant, scenario and
+``--set``. Runs are 1 s of simulated time (0.2-0.3 s where only a behaviour is shown). Errors
+are compared per signal, scaled by the signal's largest magnitude in the reference.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SSP_DIR
+from tool_runs import SIGNALS
+
+pytest.importorskip("libcosimpy")
+pytest.importorskip("ecospy")
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNNER = ROOT / "tests" / "tool_runs.py"
+VARIANTS = ("SystemStructure", "Pid", "Passive")
+STOP = 1.0  # s
+# The perturbed case: another scenario and a heavier body, so a tool that drops a binding fails.
+SCENARIO, OVERRIDES = "const_10", ["vehicle.m_c=900"]
+STATES = [s for s in SIGNALS if s != "vehicle.az"]  # az depends directly on f_act_<c>
+MATCH = 1e-9  # the brief's bar: the same numbers up to round-off accumulated over 1000 steps
+
+
+@pytest.fixture(scope="module")
+def ssp():
+    path = SSP_DIR / "IwmEv.ssp"
+    assert path.exists(), "run `make ssp`"
+    return path
+
+
+@pytest.fixture(scope="module")
+def exported(ssp, tmp_path_factory):
+    """The perturbed case of every variant, exported."""
+    from orchestrator.export import export
+
+    out = tmp_path_factory.mktemp("exported")
+    return {
+        v: Path(export(ssp, out / f"{v}.ssp", variant=v, scenario=SCENARIO, overrides=OVERRIDES)["out"])
+        for v in VARIANTS
+    }
+
+
+_OURS: dict = {}
+
+
+def ours(ssp, variant, perturbed=True, stop=STOP, **kwargs) -> np.ndarray:
+    """``iwm-cosim run --algorithm jacobi``: the recorded SIGNALS after each step (rows k = 1..n)."""
+    from orchestrator import run
+
+    key = (str(ssp), variant, perturbed, stop, tuple(sorted(kwargs.items())))
+    if key not in _OURS:
+        r = run(
+            ssp,
+            variant=variant,
+            scenario=SCENARIO if perturbed else None,
+            overrides=OVERRIDES if perturbed else [],
+            stop_time=stop,
+            algorithm="jacobi",
+            signals=SIGNALS,
+            isolated=True,
+            **kwargs,
+        ).raise_for_status()
+        _OURS[key] = r.recording[SIGNALS].to_numpy()[1:]
+    return _OURS[key]
+
+
+def tool(name: str, path, stop: float, tmp_path: Path, **kwargs) -> subprocess.CompletedProcess:
+    out = tmp_path / f"{name}_{len(list(tmp_path.glob('*.npy')))}.npy"
+    proc = subprocess.run(
+        [sys.executable, str(RUNNER), name, str(path), repr(stop), str(out), json.dumps(kwargs)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    proc.result = np.load(out) if proc.returncode == 0 else None
+    return proc
+
+
+def run_tool(name, path, stop, tmp_path, **kwargs) -> np.ndarray:
+    proc = tool(name, path, stop, tmp_path, **kwargs)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.result
+
+
+def rel(a: np.ndarray, b: np.ndarray, signals=SIGNALS) -> dict[str, float]:
+    """Per signal: max |a − b| over the run, divided by max |b|."""
+    cols = [SIGNALS.index(s) for s in signals]
+    n = min(len(a), len(b))
+    a, b = a[:n, cols], b[:n, cols]
+    scale = np.abs(b).max(axis=0)
+    assert (scale > 0).all() and np.isfinite(a).all()
+    return dict(zip(signals, (np.abs(a - b).max(axis=0) / scale).tolist(), strict=True))
+
+
+def test_the_export_runs_in_iwm_cosim_as_the_original_with_its_options(ssp, exported):
+    """The exported archive carries the variant's bindings, the scenario and the overrides."""
+    a = ours(exported["Passive"], "SystemStructure", perturbed=False)
+    b = ours(ssp, "Passive")
+    assert max(rel(a, b).values()) < 1e-12
+    # ...and the perturbation matters (so the comparisons below would see a dropped binding)
+    assert min(rel(ours(ssp, "Passive", perturbed=False), b, STATES).values()) > 1e-2
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_libcosim_applies_every_binding_and_matches_iwm_cosim_jacobi(variant, ssp, exported, tmp_path):
+    """libcosim: the exported archive's bindings, the 1 ms step of the OSP annotation, and the
+    interface-Jacobian coupling (it passes k_uef): iwm-cosim's Jacobi numbers."""
+    errors = rel(run_tool("libcosim", exported[variant], STOP, tmp_path), ours(ssp, variant))
+    assert max(errors.values()) < MATCH, errors
+
+
+def test_libcosim_runs_a_variant_ssd_of_the_shipped_archive(ssp, tmp_path):
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    got = run_tool("libcosim", tmp_path / "ssp" / "Passive.ssd", 0.2, tmp_path)
+    errors = rel(got, ours(ssp, "Passive", perturbed=False))
+    assert max(errors.values()) < MATCH, errors
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_ecos_with_parameter_set_export_matches_iwm_cosim_jacobi(variant, ssp, exported, tmp_path):
+    """Ecos with ``init(parameter_set="export")``: every exported set applied; the states are
+    iwm-cosim's Jacobi numbers. ``az`` (direct feedthrough from ``f_act_<c>``) is read before
+    Ecos passes the step's new controller forces, so with a controller it differs."""
+    got = run_tool("ecos", exported[variant], STOP, tmp_path, parameter_set="export")
+    ref = ours(ssp, variant)
+    errors = rel(got, ref, STATES)
+    assert max(errors.values()) < MATCH, errors
+    az = rel(got, ref, ["vehicle.az"])["vehicle.az"]
+    if variant == "Passive":
+        assert az < MATCH
+    else:
+        assert 1e-3 < az < 0.5, az
+
+
+def test_ecos_without_the_named_set_applies_no_binding(ssp, exported, tmp_path):
+    """No ``parameter_set``, or a name no set has (accepted silently): the FMUs' own defaults,
+    i.e. the vehicle's default scenario (const_20) and no override."""
+    unperturbed = ours(ssp, "Passive", perturbed=False, stop=0.3)
+    for name in (None, "no-such-set"):
+        got = run_tool("ecos", exported["Passive"], 0.3, tmp_path, parameter_set=name)
+        errors = rel(got, unperturbed)
+        assert max(errors.values()) < MATCH, (name, errors)
+
+
+def test_ecos_takes_the_step_from_its_caller(ssp, exported, tmp_path):
+    got = run_tool("ecos", exported["Passive"], 0.2, tmp_path, step=2e-3, parameter_set="export")
+    errors = rel(got, ours(ssp, "Passive", stop=0.2, step_size=2e-3))
+    assert max(errors.values()) < MATCH, errors
+
+
+def test_ecos_refuses_a_variant_ssd_path(ssp, tmp_path):
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    proc = tool("ecos", tmp_path / "ssp" / "Passive.ssd", 0.01, tmp_path)
+    assert proc.returncode == 3 and "Failed to unzip contents" in proc.stderr, proc.stderr[-2000:]
+
+
+def test_fmpy_runs_passive_with_the_exported_parameter_set_but_starts_from_zero(ssp, exported, tmp_path):
+    """fmpy's simulate_ssp applies no binding; it applies the ``parameter_set`` it is given (the
+    export's ``resources/fmpy_parameters.ssv``). It starts every connector at 0, so the first step
+    sees zero inputs (the drives a zero speed and reference): its trajectory is not iwm-cosim's."""
+    from orchestrator.export import FMPY_SET
+
+    got = run_tool("fmpy", exported["Passive"], 0.3, tmp_path, step=1e-3, parameters=FMPY_SET)[:, 1:]
+    bare = run_tool("fmpy", exported["Passive"], 0.3, tmp_path, step=1e-3)[:, 1:]  # no parameter_set
+    assert min(rel(got, bare, STATES).values()) > 1e-2  # the set is applied: another scenario
+    applied = rel(got, ours(ssp, "Passive", stop=0.3))
+    unapplied = rel(got, ours(ssp, "Passive", perturbed=False, stop=0.3))
+    assert applied["vehicle.roll"] < unapplied["vehicle.roll"] / 5, (applied, unapplied)
+    assert max(applied.values()) > 1.0, applied  # O(1) off: the zero start (README: pitch ≈27×)
+
+
+@pytest.mark.parametrize("variant", ["SystemStructure", "Pid"])
+def test_fmpy_runs_the_controller_variants_and_defaults_to_a_hundredth_of_the_stop_time(
+    variant, exported, tmp_path
+):
+    from orchestrator.export import FMPY_SET
+
+    got = run_tool("fmpy", exported[variant], 0.1, tmp_path, parameters=FMPY_SET)
+    assert np.isfinite(got).all()
+    assert np.allclose(np.diff(got[:, 0]), 1e-3)  # stop_time * 1e-2: 1 ms here, 10 ms for 1 s
+
+
+def test_the_export_command_writes_a_valid_archive_and_refuses_bad_input(ssp, tmp_path):
+    from orchestrator.cli import main
+    from orchestrator.ssp import read_system, validate_ssp, variants
+
+    out = tmp_path / "x.ssp"
+    code = main(["export", str(ssp), "--variant", "Pid", "--scenario", "accel_0_5", "--out", str(out)])
+    assert code == 0
+    validate_ssp(out)
+    system = read_system(out)
+    assert variants(system.archive) == ["SystemStructure"]
+    vehicle = system.component("vehicle")
+    values = {p.name: p.value for b in vehicle.bindings for p in b.parameters}
+    assert values["v_start"] == 0.0 and values["v_end"] == 5.0 and values["m_c"] == 720.0
+    system.archive.close()
+    assert main(["export", str(ssp), "--set", "vehicle.nope=1", "--out", str(tmp_path / "y.ssp")]) == 2
+    assert main(["export", str(ssp), "--scenario", "nope", "--out", str(tmp_path / "y.ssp")]) == 2
+    assert main(["export", str(ssp), "--out", str(tmp_path / "y.zip")]) == 2
+    assert not (tmp_path / "y.ssp").exists() and not list(tmp_path.glob(".exporting-*"))
