@@ -62,10 +62,17 @@ def _structure(ssd: Path) -> tuple[bytes, etree._Element | None]:
     for attr in ("name", "description"):
         root.attrib.pop(attr, None)
     controller = None
-    for comp in root.iter(f"{{{NS['ssd']}}}Component"):
+    for comp in list(root.iter(f"{{{NS['ssd']}}}Component")):
         if comp.get("name") == "controller":
             controller = comp
             comp.getparent().remove(comp)
+        elif comp.get("name") == "vehicle":  # what the controller feeds, or Passive's tie-off of it
+            for c in comp.findall("ssd:Connectors/ssd:Connector", NS):
+                if c.get("name").startswith("f_act_"):
+                    c.getparent().remove(c)
+            for b in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+                if b.find("ssd:ParameterValues", NS) is not None:
+                    b.getparent().remove(b)
     for conn in list(root.iter(f"{{{NS['ssd']}}}Connection")):
         if "controller" in (conn.get("startElement"), conn.get("endElement")):
             conn.getparent().remove(conn)
@@ -116,9 +123,13 @@ def test_wiring_connectors_and_units(archive):
         "resources/DpccDrive.fmu",
     }
     for comp in system.components:
-        assert [b.origin.rsplit("!", 1)[1] for b in comp.bindings] == [
-            f"resources/parameters/{Path(comp.source).stem}.ssv"
-        ]
+        assert (
+            comp.bindings[0].origin.rsplit("!", 1)[1] == f"resources/parameters/{Path(comp.source).stem}.ssv"
+        )
+        # Passive ties the vehicle's f_act_<c> off: no connectors, an inline binding of 0 instead
+        tie = [(p.name, p.value) for b in comp.bindings[1:] for p in b.parameters]
+        assert tie == ([(f"f_act_{c}", 0.0) for c in corners] if comp.name == "vehicle" else [])
+        assert not any(n.startswith("f_act_") for n in comp.connectors)
         for c in comp.connectors.values():
             assert c.type == "Real" and c.unit in system.units, (comp.name, c)
     assert system.units["N"] == {"kg": "1", "m": "1", "s": "-2"}
