@@ -213,3 +213,26 @@ def test_the_export_command_writes_a_valid_archive_and_refuses_bad_input(ssp, tm
     assert main(["export", str(ssp), "--scenario", "nope", "--out", str(tmp_path / "y.ssp")]) == 2
     assert main(["export", str(ssp), "--out", str(tmp_path / "y.zip")]) == 2
     assert not (tmp_path / "y.ssp").exists() and not list(tmp_path.glob(".exporting-*"))
+
+
+@pytest.mark.slow
+def test_the_readme_export_commands_and_tool_calls_run_as_written(ssp, tmp_path):
+    from test_readme import _block_starting, _lines, _python, _shell
+
+    (tmp_path / "build").symlink_to(ROOT / "build")
+    commands = _lines(_block_starting("iwm-cosim export --variant Pid"))
+    assert [c.split()[1] for c in commands] == ["export", "export", "run"]
+    proc = _shell(tmp_path, "\n".join(commands).replace("--stop-time 1", "--stop-time 0.05"))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout.splitlines()[-1])["status"] == "ok"
+    code = _block_starting("import os\nfrom libcosimpy", "python")
+    assert code.count("1.0") == 2 and code.count("ex.step(1000)") == 1
+    code = (
+        code.replace("1.0", "0.05")
+        .replace("ex.step(1000)", "ex.step(50)")
+        .replace("os._exit(0)", "print('az', az, r['vehicle.az'][-1])")
+    )
+    proc = _python(tmp_path, code)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    az = [float(x) for x in proc.stdout.split("az ")[-1].split()]
+    assert len(az) == 2 and np.isfinite(az).all()
