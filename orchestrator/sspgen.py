@@ -15,8 +15,9 @@ What it writes (deterministic bytes, so the committed files can be checked for s
   scenario parameters are left to the scenario sets.
 - ``resources/scenarios/<name>.ssv``: the paper's 13 scenarios
   (:data:`fmus.models.scenario.PAPER_SCENARIOS` via ``scenario_to_parameters``), applied to
-  ``vehicle`` by the orchestrator (``iwm-cosim export`` bakes one into an archive for other tools). Nothing needs system-level connectors, so other SSP tools run
-  the SSDs as they are (with the vehicle's default scenario).
+  ``vehicle`` by the orchestrator (``iwm-cosim export`` bakes one into an archive for other
+  tools). Nothing needs system-level connectors, so other SSP tools run the SSDs as they are
+  (with the vehicle's default scenario).
 
 Wiring, per corner ``c``: ``vehicle.ecc_c -> uef_c.ecc``; ``drive_c.{i_a,i_b,i_c,theta_e} ->
 uef_c``; ``uef_c.{force,stiffness} -> vehicle.{f_uef_c,k_uef_c}``; ``uef_c.force ->
