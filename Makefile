@@ -10,7 +10,9 @@ FMU_STAMP   := build/fmus/.stamp
 SSP_SOURCES := $(shell find ssp -type f 2>/dev/null) $(shell find orchestrator -name '*.py' 2>/dev/null)
 SSP_STAMP   := build/ssp/.stamp
 
-.PHONY: venv lock fmus ssp run test bench lint clean distclean
+CONTAINER   := build/fmus/IwmEvSystem.fmu
+
+.PHONY: venv lock fmus ssp container run test bench lint clean distclean
 
 # The environment is pinned by requirements.lock (every package, every platform), used as pip
 # constraints, so that a new release elsewhere cannot turn CI red; `make lock` refreshes it.
@@ -37,6 +39,11 @@ ssp: $(SSP_STAMP)
 $(SSP_STAMP): $(FMU_STAMP) $(SSP_SOURCES)
 	$(BIN)/python -m orchestrator.pack --fmus build/fmus --out build/ssp
 	touch $@
+
+# The whole coupled system as one FMU (DMPC variant, const_20), built with fmu-manipulation-toolbox.
+container: $(CONTAINER)
+$(CONTAINER): $(SSP_STAMP)
+	$(BIN)/iwm-cosim container build/ssp/IwmEv.ssp --out $@
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -153,6 +153,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_scenarios)
 
     p = sub.add_parser(
+        "container",
+        help="the whole coupled system as one FMU (fmu-manipulation-toolbox)",
+        description="Build one FMI 2.0 co-simulation FMU holding every component of an SSP variant, "
+        "wired as the SSD, with the variant's parameter bindings, a scenario and --set overrides as "
+        "start values, and the vehicle's, the UEFs' and the controller's forces as outputs.",
+    )
+    ssp_arg(p)
+    p.add_argument(
+        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
+    )
+    p.add_argument("--scenario", default="const_20", metavar="NAME", help="scenario (default const_20)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="COMP.PARAM=VALUE", help="override a parameter"
+    )
+    p.add_argument(
+        "--step", type=_positive_float, metavar="H", help="internal step in s (default: the SSP's)"
+    )
+    p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(func=cmd_container)
+
+    p = sub.add_parser(
         "convergence",
         help="the co-simulation's error against the monolithic reference",
         description="Run the co-simulation at H, H/2, H/4 (H the default macro step) with the "
@@ -476,6 +498,28 @@ def cmd_validate(args) -> int:
         for e in r.errors:
             print(f"{PROG} validate: {e}", file=sys.stderr)
     return 2 if bad else 0
+
+
+def cmd_container(args) -> int:
+    from .container import build_container
+
+    info = build_container(
+        args.ssp,
+        out=args.out,
+        variant=args.variant,
+        scenario=args.scenario,
+        overrides=args.set,
+        step_size=args.step,
+    )
+    if args.json:
+        _emit({"status": "ok", **info.summary()})
+    else:
+        print(
+            f"wrote {info.path}: {info.variant} / {info.scenario}, step {info.step_size:g} s, "
+            f"stop time {info.stop_time:g} s, {len(info.outputs)} outputs, {info.links} links, "
+            f"{len(info.start_values)} start values"
+        )
+    return 0
 
 
 def cmd_scenarios(args) -> int:
