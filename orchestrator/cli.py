@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--step", type=_positive_float, metavar="H", help="internal step in s (default: the SSP's)"
     )
+    p.add_argument(
+        "--stop-time", type=_positive_float, metavar="T", help="default stop time (default: the scenario's)"
+    )
     p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_container)
@@ -510,6 +513,7 @@ def cmd_container(args) -> int:
         scenario=args.scenario,
         overrides=args.set,
         step_size=args.step,
+        stop_time=args.stop_time,
     )
     if args.json:
         _emit({"status": "ok", **info.summary()})

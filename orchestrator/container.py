@@ -99,6 +99,7 @@ def build_container(
     scenario: str | None = DEFAULT_SCENARIO,
     overrides: list[str] = (),
     step_size: float | None = None,
+    stop_time: float | None = None,
 ) -> ContainerInfo:
     """Build the container FMU of one SSP variant and scenario at ``out`` (a ``.fmu`` path).
 
@@ -110,6 +111,8 @@ def build_container(
             the SSD's bindings only).
         overrides: ``comp.param=value`` strings, applied last (as ``iwm-cosim run --set``).
         step_size: internal step in s (default the SSD's, 1 ms).
+        stop_time: the FMU's default stop time in s (default the scenario's duration, else the
+            SSD's); an importer may run it longer, up to the end of the road.
 
     Raises:
         UserError: bad input, or a system the container cannot represent (a connection with a
@@ -121,7 +124,14 @@ def build_container(
     if out.suffix.lower() != ".fmu":
         raise UserError(f"--out {out}: the container is an FMU; give a path ending in .fmu")
     with (
-        prepared(ssp, variant=variant, scenario=scenario, overrides=overrides, step_size=step_size) as prep,
+        prepared(
+            ssp,
+            variant=variant,
+            scenario=scenario,
+            overrides=overrides,
+            step_size=step_size,
+            stop_time=stop_time,
+        ) as prep,
         tempfile.TemporaryDirectory(prefix="iwm_container_") as tmp,
     ):
         ex = prep.execution

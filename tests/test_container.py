@@ -1,0 +1,182 @@
+"""The whole system as one FMU (orchestrator/container.py, `iwm-cosim container`, `make container`):
+a valid FMU that fmpy runs, equal to the orchestrator's Jacobi master, with the bindings applied."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from conftest import SSP_DIR
+from fixtures import sspkit as kit
+from fixtures.sspkit import Comp, Conn
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+from lxml import etree
+
+from orchestrator import run
+from orchestrator.cli import main
+from orchestrator.container import build_container
+from orchestrator.errors import UserError
+from orchestrator.ssp import read_system
+from orchestrator.sspwrite import ssd_xml
+
+STOP = 1.0  # s simulated of const_20 (the default scenario)
+PERTURBED = "controller.q_re=2000"  # the README's --set example: the DMPC's eccentricity weight
+CORNERS = ("fl", "fr", "rl", "rr")
+
+# fmpy simulates the container in a child process, as another tool would, and leaves through
+# os._exit (pythonfmu's exit-time abort, README); what the FMU logged goes to stdout.
+SIMULATE = """
+import os, sys
+import numpy as np
+from fmpy import simulate_fmu
+r = simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), output_interval=1e-3)
+np.save(sys.argv[3], r)
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def _ssp():
+    path = SSP_DIR / "IwmEv.ssp"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: run `make ssp` (make test does)")
+    return path
+
+
+def _simulate(fmu, stop, out) -> tuple[np.ndarray, str]:
+    proc = subprocess.run(
+        [sys.executable, "-c", SIMULATE, str(fmu), str(stop), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return np.load(out), proc.stdout
+
+
+@pytest.fixture(scope="session")
+def container(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("container")
+    info = build_container(_ssp(), out=folder / "IwmEvSystem.fmu")
+    result, log = _simulate(info.path, STOP, folder / "result.npy")
+    return info, result, log
+
+
+@pytest.fixture(scope="session")
+def perturbed(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("perturbed")
+    info = build_container(_ssp(), out=folder / "Perturbed.fmu", overrides=[PERTURBED])
+    result, _ = _simulate(info.path, 0.5, folder / "result.npy")
+    return info, result
+
+
+def _worst(result: np.ndarray, recording, names) -> tuple[float, str]:
+    """The largest difference between the container's and the orchestrator's signal, relative to
+    the signal's largest magnitude, and its name."""
+    assert np.allclose(result["time"], recording.index.to_numpy(), rtol=0, atol=1e-12)
+    worst = (0.0, "")
+    for name in names:
+        a, b = result[name], recording[name].to_numpy()
+        scale = max(np.max(np.abs(b)), np.finfo(float).tiny)
+        worst = max(worst, (float(np.max(np.abs(a - b)) / scale), name))
+    return worst
+
+
+def test_fmpy_validate_finds_no_problem(container):
+    info, _, _ = container
+    assert validate_fmu(str(info.path)) == []
+
+
+def test_outputs_named_described_with_the_embedded_units(container):
+    info, _, _ = container
+    md = read_model_description(str(info.path))
+    names = [v.name for v in md.modelVariables]
+    assert len(names) == len(set(names))
+    assert all(v.description for v in md.modelVariables)
+    outputs = {v.name: v for v in md.modelVariables if v.causality == "output"}
+    assert not [v for v in md.modelVariables if v.causality in ("input", "parameter")]
+    vehicle = read_model_description(str(SSP_DIR.parent / "fmus" / "VehicleRoad.fmu"))
+    uef = read_model_description(str(SSP_DIR.parent / "fmus" / "PmsmUef.fmu"))
+    expected = {f"vehicle.{v.name}": v.unit for v in vehicle.modelVariables if v.causality == "output"}
+    for c in CORNERS:
+        expected.update({f"uef_{c}.{v.name}": v.unit for v in uef.modelVariables if v.causality == "output"})
+        expected[f"controller.f_act_{c}"] = "N"
+    assert {n: v.unit for n, v in outputs.items()} == expected == info.outputs
+    units = {v.unit for v in md.modelVariables if v.name != "time"}
+    assert None not in units and {u.name for u in md.unitDefinitions} == units >= set(expected.values())
+    assert md.defaultExperiment.stepSize == "0.001"  # the SSD's macro step
+    assert float(md.defaultExperiment.stopTime) == 10.0  # const_20's duration
+
+
+def test_matches_the_jacobi_master_not_gauss_seidel(container):
+    """The container steps every FMU from the outputs at the step's start (Jacobi): equal to
+    `run --algorithm jacobi --coupling jacobian` on every exposed output; Gauss-Seidel (other
+    order) and the zero-order hold (k_uef links dropped) are visibly different."""
+    info, result, _ = container
+    names = list(info.outputs)
+    common = dict(scenario="const_20", stop_time=STOP, signals=names)
+    jacobi = run(_ssp(), algorithm="jacobi", coupling="jacobian", **common).raise_for_status()
+    worst, name = _worst(result, jacobi.recording, [n for n in names if n.startswith("vehicle.")])
+    assert worst <= 1e-9, name
+    worst, name = _worst(result, jacobi.recording, names)
+    assert worst <= 1e-9, name
+    assert np.max(np.abs(result["vehicle.vx"][-100:] - 20.0)) < 0.5  # the const_20 scenario runs
+    for kwargs in (dict(algorithm="gauss-seidel"), dict(algorithm="jacobi", coupling="zoh")):
+        other = run(_ssp(), **kwargs, **common).raise_for_status()
+        assert _worst(result, other.recording, ["vehicle.ecc_fl", "vehicle.az"])[0] > 1e-4, kwargs
+
+
+def test_a_perturbed_parameter_acts_as_run_set_does(container, perturbed):
+    info, result = perturbed
+    assert info.start_values["controller.q_re"] == 2000.0
+    assert container[0].start_values["controller.q_re"] != 2000.0
+    names = ["vehicle.az", "vehicle.ecc_fl", "vehicle.roll", "controller.f_act_fl", "controller.f_act_rr"]
+    ref = run(
+        _ssp(), scenario="const_20", stop_time=0.5, algorithm="jacobi", overrides=[PERTURBED], signals=names
+    ).raise_for_status()
+    assert _worst(result, ref.recording, names)[0] <= 1e-9
+    default = container[1][: len(result)]
+    change = np.max(np.abs(result["controller.f_act_fl"] - default["controller.f_act_fl"]))
+    assert change > 1e-2 * np.max(np.abs(default["controller.f_act_fl"]))
+
+
+def test_link_variables_do_not_take_the_outputs_names(container):
+    info, _, _ = container
+    with zipfile.ZipFile(info.path) as zf:
+        root = etree.fromstring(zf.read("modelDescription.xml"))
+    local = [sv.get("name") for sv in root.iter("ScalarVariable") if sv.get("causality") == "local"]
+    system = read_system(_ssp())
+    # one per connected output of the SSD (an output feeding several inputs is one variable)
+    assert sorted(local) == sorted(
+        {f"link.{c.start_element}.{c.start_connector}" for c in system.connections}
+    )
+    assert "link.uef_fl.stiffness" in local and "vehicle.ecc_fl" in info.outputs
+
+
+def test_cli_writes_the_fmu_and_refuses_bad_input(tmp_path, capsys):
+    code = main(["container", str(_ssp()), "--scenario", "nope", "--out", str(tmp_path / "x.fmu")])
+    err = capsys.readouterr().err
+    assert code == 2 and "no scenario 'nope'" in err and len(err.strip().splitlines()) == 1
+    code = main(["container", str(_ssp()), "--out", str(tmp_path / "x.zip")])
+    assert code == 2 and "ending in .fmu" in capsys.readouterr().err
+    code = main(["container", str(_ssp()), "--set", "vehicle.nope=1", "--out", str(tmp_path / "x.fmu")])
+    assert code == 2 and "vehicle.nope" in capsys.readouterr().err
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_a_linear_transformation_is_refused(tmp_path):
+    from fmus.build import build_fmu
+
+    fmus = {n: build_fmu(kit.SPECS[n], tmp_path / "fmus") for n in ("Probe", "ToyGain")}
+    comps = [
+        Comp("vehicle", "resources/Probe.fmu", [("y", "output", "Real", "m")]),
+        Comp("g", "resources/ToyGain.fmu", [("u", "input", "Real", "m"), ("y", "output", "Real", "m")]),
+    ]
+    ssd = ssd_xml("T", comps, [Conn("vehicle", "y", "g", "u", factor=2.0)], step_size=1e-3, units=kit.UNITS)
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd})
+    with pytest.raises(UserError, match=r"vehicle\.y -> g\.u.*LinearTransformation"):
+        build_container(folder, out=tmp_path / "x.fmu", scenario=None, stop_time=1.0)
