@@ -3,9 +3,11 @@ a valid FMU that fmpy runs, equal to the orchestrator's Jacobi master, with the 
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,17 +29,13 @@ STOP = 1.0  # s simulated of const_20 (the default scenario)
 PERTURBED = "controller.q_re=2000"  # the README's --set example: the DMPC's eccentricity weight
 CORNERS = ("fl", "fr", "rl", "rr")
 
-# fmpy simulates the container in a child process, as another tool would, and leaves through
-# os._exit (pythonfmu's exit-time abort, README); what the FMU logged goes to stdout.
-SIMULATE = """
-import os, sys
-import numpy as np
-from fmpy import simulate_fmu
-r = simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), output_interval=1e-3)
-np.save(sys.argv[3], r)
-sys.stdout.flush()
-os._exit(0)
-"""
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def _readme_snippet() -> str:
+    """The README's fmpy lines for the container, as written."""
+    (block,) = re.findall(r"```python\n(from fmpy import simulate_fmu\n.*?IwmEvSystem.*?)```", README, re.S)
+    return block
 
 
 def _ssp():
@@ -48,8 +46,17 @@ def _ssp():
 
 
 def _simulate(fmu, stop, out) -> tuple[np.ndarray, str]:
+    """The README's fmpy snippet on ``fmu`` for ``stop`` s, in a child process as another tool
+    would run it; it leaves through os._exit (pythonfmu's exit-time abort, README). Returns the
+    result and what the FMU logged (fmpy prints it on stdout)."""
+    code = _readme_snippet()
+    assert code.count('"build/fmus/IwmEvSystem.fmu"') == 1 and code.count("stop_time=1.0") == 1
+    code = code.replace('"build/fmus/IwmEvSystem.fmu"', repr(str(fmu))).replace(
+        "stop_time=1.0", f"stop_time={stop}"
+    )
+    code += f"\nimport numpy, os, sys\nnumpy.save({str(out)!r}, r)\nsys.stdout.flush()\nos._exit(0)\n"
     proc = subprocess.run(
-        [sys.executable, "-c", SIMULATE, str(fmu), str(stop), str(out)],
+        [sys.executable, "-c", code],
         capture_output=True,
         text=True,
         timeout=600,
@@ -91,6 +98,13 @@ def test_fmpy_validate_finds_no_problem(container):
     assert validate_fmu(str(info.path)) == []
 
 
+def test_the_runtime_logs_three_lines_and_goes_on(container):
+    _, result, log = container
+    lines = [ln for ln in log.splitlines() if ln.startswith("[")]
+    assert len(lines) == 3 and "[ERROR] Solver configure...." in lines, log
+    assert len(result) == round(STOP / 1e-3) + 1 and np.isfinite(result["vehicle.az"]).all()
+
+
 def test_outputs_named_described_with_the_embedded_units(container):
     info, _, _ = container
     md = read_model_description(str(info.path))
@@ -127,7 +141,7 @@ def test_matches_the_jacobi_master_not_gauss_seidel(container):
     assert np.max(np.abs(result["vehicle.vx"][-100:] - 20.0)) < 0.5  # the const_20 scenario runs
     for kwargs in (dict(algorithm="gauss-seidel"), dict(algorithm="jacobi", coupling="zoh")):
         other = run(_ssp(), **kwargs, **common).raise_for_status()
-        assert _worst(result, other.recording, ["vehicle.ecc_fl", "vehicle.az"])[0] > 1e-4, kwargs
+        assert _worst(result, other.recording, ["vehicle.ecc_fl", "vehicle.az"])[0] > 1e-2, kwargs
 
 
 def test_a_perturbed_parameter_acts_as_run_set_does(container, perturbed):
