@@ -186,17 +186,19 @@ def build_container(
     return info
 
 
-class _quiet_toolbox:
-    """The toolbox logs every unconnected output of the embedded FMUs (the drives' diagnostics,
-    most of the controller's) as a warning: kept to errors while it builds."""
+class _quiet_toolbox(logging.Filter):
+    """While the toolbox builds, drop its "... is not connected" lines: every output the SSD
+    leaves unconnected (the drives' diagnostics, most of the controller's) and every input it
+    leaves at its start value (the Passive variant's ``vehicle.f_act_<c>``) is so by design."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "is not connected" not in record.getMessage()
 
     def __enter__(self):
-        self.logger = logging.getLogger("fmu_manipulation_toolbox")
-        self.level = self.logger.level
-        self.logger.setLevel(logging.ERROR)
+        logging.getLogger("fmu_manipulation_toolbox").addFilter(self)
 
     def __exit__(self, *exc):
-        self.logger.setLevel(self.level)
+        logging.getLogger("fmu_manipulation_toolbox").removeFilter(self)
 
 
 def _complete(fmu: Path, origin: dict[str, tuple[str, str]], fmus: dict, prep, info: ContainerInfo) -> None:

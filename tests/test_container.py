@@ -3,6 +3,7 @@ a valid FMU that fmpy runs, equal to the orchestrator's Jacobi master, with the 
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -169,6 +170,36 @@ def test_link_variables_do_not_take_the_outputs_names(container):
         {f"link.{c.start_element}.{c.start_connector}" for c in system.connections}
     )
     assert "link.uef_fl.stiffness" in local and "vehicle.ecc_fl" in info.outputs
+
+
+def test_cli_builds_another_variant_and_scenario(tmp_path, capsys):
+    out = tmp_path / "Passive.fmu"
+    code = main(
+        [
+            "container",
+            str(_ssp()),
+            "--variant",
+            "Passive",
+            "--scenario",
+            "accel_0_5",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    summary = json.loads(captured.out)
+    # no controller: the vehicle's and the UEFs' outputs, 11 connections per corner
+    assert summary["variant"] == "Passive" and summary["outputs"] == 57 + 4 * 5 and summary["links"] == 44
+    assert summary["stop_time"] == 6.0  # accel_0_5's duration
+    assert validate_fmu(str(out)) == []
+    md = read_model_description(str(out))
+    assert float(md.defaultExperiment.stopTime) == 6.0
+    assert not [v for v in md.modelVariables if v.name.startswith("controller.")]
+    # the toolbox's own note on its initialization order (README), not its "not connected" lines
+    assert "Loop of links through the embedded FMU 'vehicle.fmu'" in captured.err
+    assert "is not connected" not in captured.err
 
 
 def test_cli_writes_the_fmu_and_refuses_bad_input(tmp_path, capsys):
