@@ -67,11 +67,16 @@ def _simulate(fmu, stop, out) -> tuple[np.ndarray, str]:
 
 
 @pytest.fixture(scope="session")
-def container(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("container")
-    info = build_container(_ssp(), out=folder / "IwmEvSystem.fmu")
-    result, log = _simulate(info.path, STOP, folder / "result.npy")
-    return info, result, log
+def built(tmp_path_factory):
+    """The default container (DMPC, const_20), built once."""
+    return build_container(_ssp(), out=tmp_path_factory.mktemp("container") / "IwmEvSystem.fmu")
+
+
+@pytest.fixture(scope="session")
+def simulated(built):
+    """The default container and 1 s of it in fmpy: (info, result, log)."""
+    result, log = _simulate(built.path, STOP, built.path.with_name("result.npy"))
+    return built, result, log
 
 
 @pytest.fixture(scope="session")
@@ -94,20 +99,21 @@ def _worst(result: np.ndarray, recording, names) -> tuple[float, str]:
     return worst
 
 
-def test_fmpy_validate_finds_no_problem(container):
-    info, _, _ = container
+def test_fmpy_validate_finds_no_problem(built):
+    info = built
     assert validate_fmu(str(info.path)) == []
 
 
-def test_the_runtime_logs_three_lines_and_goes_on(container):
-    _, result, log = container
+@pytest.mark.slow
+def test_the_runtime_logs_three_lines_and_goes_on(simulated):
+    _, result, log = simulated
     lines = [ln for ln in log.splitlines() if ln.startswith("[")]
     assert len(lines) == 3 and "[ERROR] Solver configure...." in lines, log
     assert len(result) == round(STOP / 1e-3) + 1 and np.isfinite(result["vehicle.az"]).all()
 
 
-def test_outputs_named_described_with_the_embedded_units(container):
-    info, _, _ = container
+def test_outputs_named_described_with_the_embedded_units(built):
+    info = built
     md = read_model_description(str(info.path))
     names = [v.name for v in md.modelVariables]
     assert len(names) == len(set(names))
@@ -127,11 +133,12 @@ def test_outputs_named_described_with_the_embedded_units(container):
     assert float(md.defaultExperiment.stopTime) == 10.0  # const_20's duration
 
 
-def test_matches_the_jacobi_master_not_gauss_seidel(container):
+@pytest.mark.slow
+def test_matches_the_jacobi_master_not_gauss_seidel(simulated):
     """The container steps every FMU from the outputs at the step's start (Jacobi): equal to
     `run --algorithm jacobi --coupling jacobian` on every exposed output; Gauss-Seidel (other
     order) and the zero-order hold (k_uef links dropped) are visibly different."""
-    info, result, _ = container
+    info, result, _ = simulated
     names = list(info.outputs)
     common = dict(scenario="const_20", stop_time=STOP, signals=names)
     jacobi = run(_ssp(), algorithm="jacobi", coupling="jacobian", **common).raise_for_status()
@@ -145,22 +152,23 @@ def test_matches_the_jacobi_master_not_gauss_seidel(container):
         assert _worst(result, other.recording, ["vehicle.ecc_fl", "vehicle.az"])[0] > 1e-2, kwargs
 
 
-def test_a_perturbed_parameter_acts_as_run_set_does(container, perturbed):
+@pytest.mark.slow
+def test_a_perturbed_parameter_acts_as_run_set_does(simulated, perturbed):
     info, result = perturbed
     assert info.start_values["controller.q_re"] == 2000.0
-    assert container[0].start_values["controller.q_re"] != 2000.0
+    assert simulated[0].start_values["controller.q_re"] != 2000.0
     names = ["vehicle.az", "vehicle.ecc_fl", "vehicle.roll", "controller.f_act_fl", "controller.f_act_rr"]
     ref = run(
         _ssp(), scenario="const_20", stop_time=0.5, algorithm="jacobi", overrides=[PERTURBED], signals=names
     ).raise_for_status()
     assert _worst(result, ref.recording, names)[0] <= 1e-9
-    default = container[1][: len(result)]
+    default = simulated[1][: len(result)]
     change = np.max(np.abs(result["controller.f_act_fl"] - default["controller.f_act_fl"]))
     assert change > 1e-2 * np.max(np.abs(default["controller.f_act_fl"]))
 
 
-def test_link_variables_do_not_take_the_outputs_names(container):
-    info, _, _ = container
+def test_link_variables_do_not_take_the_outputs_names(built):
+    info = built
     with zipfile.ZipFile(info.path) as zf:
         root = etree.fromstring(zf.read("modelDescription.xml"))
     local = [sv.get("name") for sv in root.iter("ScalarVariable") if sv.get("causality") == "local"]
