@@ -178,6 +178,7 @@ def test_link_variables_do_not_take_the_outputs_names(built):
         {f"link.{c.start_element}.{c.start_connector}" for c in system.connections}
     )
     assert "link.uef_fl.stiffness" in local and "vehicle.ecc_fl" in info.outputs
+    assert info.links == len(system.connections) == 80 and len(info.outputs) == 81  # the README's counts
 
 
 def test_cli_builds_another_variant_and_scenario(tmp_path, capsys):
