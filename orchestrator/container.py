@@ -33,6 +33,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import UserError
+from .outputs import out_dir
 from .runs import prepared
 
 __all__ = ["CONTAINER_NAME", "DEFAULT_SCENARIO", "ContainerInfo", "exposed_outputs", "build_container"]
@@ -123,6 +124,7 @@ def build_container(
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise UserError(f"--out {out}: the container is an FMU; give a path ending in .fmu")
+    out_dir(out.parent)  # an unwritable folder is refused before anything is built
     with (
         prepared(
             ssp,
@@ -160,7 +162,7 @@ def build_container(
                     )
                 container.add_link(f"{a}.fmu", ac, f"{b}.fmu", bc)
             for link in container.links.values():
-                comp, var = link.cport_from.fmu.id, link.cport_from.port.name
+                comp, var = Path(link.cport_from.fmu.name).stem, link.cport_from.port.name
                 link.name = f"{LINK_PREFIX}{comp}.{var}"
                 origin[link.name] = (comp, var)
             for comp in prep.system.components:
@@ -181,8 +183,11 @@ def build_container(
             raise UserError(f"fmu-manipulation-toolbox: {exc.reason}") from None
         built = work / out.name
         _complete(built, origin, ex.fmus, prep, info)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(built, out)
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(built, out)
+        except OSError as exc:
+            raise UserError(f"--out {out}: cannot write the FMU: {exc}") from None
     return info
 
 

@@ -219,6 +219,9 @@ def test_cli_writes_the_fmu_and_refuses_bad_input(tmp_path, capsys):
     assert code == 2 and "ending in .fmu" in capsys.readouterr().err
     code = main(["container", str(_ssp()), "--set", "vehicle.nope=1", "--out", str(tmp_path / "x.fmu")])
     assert code == 2 and "vehicle.nope" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    code = main(["container", str(_ssp()), "--out", str(tmp_path / "file" / "x.fmu")])
+    assert code == 2 and "cannot write" in capsys.readouterr().err
     assert not (tmp_path / "x.fmu").exists()
 
 
