@@ -119,7 +119,13 @@ def build_container(
         UserError: bad input, or a system the container cannot represent (a connection with a
             ``LinearTransformation``), named in the message.
     """
-    from fmu_manipulation_toolbox.container import FMUContainer, FMUContainerError
+    try:
+        from fmu_manipulation_toolbox.container import FMUContainer, FMUContainerError
+    except ImportError:
+        raise UserError(
+            "the container needs fmu-manipulation-toolbox: pip install 'iwm-cosim[test]' "
+            "(or pip install fmu-manipulation-toolbox)"
+        ) from None
 
     out = Path(out)
     if out.suffix.lower() != ".fmu":
