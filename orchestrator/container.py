@@ -177,9 +177,10 @@ def build_container(
                     container.add_output(f"{comp.name}.fmu", var, name)
                     origin[name] = (comp.name, var)
                     info.outputs[name] = ex.fmus[comp.name].variables[var].unit
-            for pv in ex.bound_parameters():
-                container.add_start_value(f"{pv.component}.fmu", pv.variable, _start_text(pv.value))
-                info.start_values[f"{pv.component}.{pv.variable}"] = pv.value
+            for comp in prep.system.components:
+                for var, value in ex.bound_values(comp.name).items():
+                    container.add_start_value(f"{comp.name}.fmu", var, _start_text(value))
+                    info.start_values[f"{comp.name}.{var}"] = value
             container.start_time = ex.start_time
             container.stop_time = prep.stop_time
             info.links = sum(len(link.cport_to_list) for link in container.links.values())

@@ -392,11 +392,6 @@ class Execution:
             component, name, _coerce(var, value, full, origin), origin
         )
 
-    def bound_parameters(self) -> list[ParameterValue]:
-        """Every value :meth:`initialize` will set, one per variable (the last binding wins):
-        the SSD's bindings, the scenario, overrides; coerced to the variables' types."""
-        return list(self._values.values())
-
     def parameter_values(self, component: str) -> dict[str, object]:
         """Every parameter of ``component`` with the value it gets: start values overridden by
         the bindings, the scenario and overrides."""
