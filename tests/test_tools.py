@@ -16,13 +16,12 @@ import sys
 import zipfile
 from pathlib import Path
 
+import ecospy  # noqa: F401 - the test extra has both; a missing tool fails here, it is not skipped
+import libcosimpy  # noqa: F401
 import numpy as np
 import pytest
 from conftest import SSP_DIR
 from tool_runs import SIGNALS
-
-pytest.importorskip("libcosimpy")
-pytest.importorskip("ecospy")
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNNER = ROOT / "tests" / "tool_runs.py"
@@ -143,7 +142,7 @@ def test_ecos_with_parameter_set_export_matches_iwm_cosim_jacobi(variant, ssp, e
     if variant == "Passive":
         assert az < MATCH
     else:
-        assert 1e-3 < az < 0.5, az
+        assert 0.01 < az < 0.15, az  # README: 2.0 % (PID), 6.5 % (DMPC)
 
 
 def test_ecos_without_the_named_set_applies_no_binding(ssp, exported, tmp_path):
@@ -167,6 +166,13 @@ def test_ecos_refuses_a_variant_ssd_path(ssp, tmp_path):
         zf.extractall(tmp_path / "ssp")
     proc = tool("ecos", tmp_path / "ssp" / "Passive.ssd", 0.01, tmp_path)
     assert proc.returncode == 3 and "Failed to unzip contents" in proc.stderr, proc.stderr[-2000:]
+
+
+def test_fmpy_refuses_a_variant_ssd_path(ssp, tmp_path):
+    with zipfile.ZipFile(ssp) as zf:
+        zf.extractall(tmp_path / "ssp")
+    proc = tool("fmpy", tmp_path / "ssp" / "Passive.ssd", 0.01, tmp_path, step=1e-3)
+    assert proc.returncode == 3 and "BadZipFile" in proc.stderr, proc.stderr[-2000:]
 
 
 def test_fmpy_runs_passive_with_the_exported_parameter_set_but_starts_from_zero(ssp, exported, tmp_path):
@@ -236,3 +242,78 @@ def test_the_readme_export_commands_and_tool_calls_run_as_written(ssp, tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     az = [float(x) for x in proc.stdout.split("az ")[-1].split()]
     assert len(az) == 2 and np.isfinite(az).all()
+
+
+# -- what the tools do with an FMU's values and failures: two Probe fixtures, src.y -> dst.u ----
+PROBE_SIGNALS = ["src.y", "dst.u_step", "dst.last_t"]
+OFFSET = 5.0  # src.y = OFFSET + t, so a first step that sees 0 instead of 5 is told apart
+
+
+@pytest.fixture(scope="module")
+def probes(tmp_path_factory):
+    """Archives ``plain`` and ``failing`` (dst raises in the step ending after 3.5 ms); every
+    value in sets named ``export`` (what Ecos needs) and an fmpy parameter set."""
+    from fixtures import sspkit as kit
+
+    from fmus.build import build_fmu
+    from orchestrator.sspwrite import Binding, Comp, Conn, ssd_xml, ssv_xml
+
+    tmp = tmp_path_factory.mktemp("probes")
+    fmus = {"Probe": build_fmu(kit.SPECS["Probe"], tmp / "fmus")}
+
+    def system(fail_at: float) -> bytes:
+        src = Binding(name="export", parameters=[("offset", "Real", OFFSET, "1")])
+        dst = Binding(name="export", parameters=[("fail_at", "Real", fail_at, "s")])
+        comps = [
+            Comp("src", "resources/Probe.fmu", [("y", "output", "Real", "m")], [src]),
+            Comp(
+                "dst",
+                "resources/Probe.fmu",
+                [
+                    ("u", "input", "Real", "m"),
+                    ("u_step", "output", "Real", "m"),
+                    ("last_t", "output", "Real", "s"),
+                ],
+                [dst],
+            ),
+        ]
+        return ssd_xml(
+            "Probes", comps, [Conn("src", "y", "dst", "u")], stop_time=0.01, step_size=1e-3, units=kit.UNITS
+        )
+
+    fmpy_set = ssv_xml("fmpy", [("src.offset", "Real", OFFSET, "1")])
+    out = {}
+    for name, fail_at in (("plain", -1.0), ("failing", 0.0035)):
+        folder = kit.make_ssp(
+            tmp / name, fmus, {"SystemStructure": system(fail_at)}, {"resources/fmpy.ssv": fmpy_set}
+        )
+        out[name] = kit.zip_folder(folder, tmp / f"{name}.ssp")
+    return out
+
+
+def test_fmpy_starts_every_connection_at_zero_and_labels_a_row_with_its_steps_start(probes, tmp_path):
+    kw = {"step": 1e-3, "parameters": "resources/fmpy.ssv", "signals": PROBE_SIGNALS}
+    t, src_y, dst_u, dst_t = run_tool("fmpy", probes["plain"], 0.005, tmp_path, **kw).T
+    assert t[0] == 0.0 and dst_t[0] == 0.0  # the row of the step from 0 ...
+    assert src_y[0] == pytest.approx(OFFSET + 1e-3, rel=1e-12)  # ... holds the values at its end
+    assert dst_u[0] == 0.0  # the first step saw 0, not src.y(0) = 5: every connector starts at 0
+    assert dst_u[1] == pytest.approx(OFFSET + 1e-3, rel=1e-12)  # then the previous step's output
+    # libcosim (and Ecos) hand the initial output over: the first step sees src.y(0) = 5
+    first = run_tool("libcosim", probes["plain"], 0.002, tmp_path, signals=PROBE_SIGNALS)
+    assert first[0, 1] == pytest.approx(OFFSET, rel=1e-12)
+    ecos = run_tool("ecos", probes["plain"], 0.002, tmp_path, parameter_set="export", signals=PROBE_SIGNALS)
+    assert ecos[0, 1] == pytest.approx(OFFSET, rel=1e-12)
+
+
+def test_ecos_goes_on_after_an_fmu_fails_and_libcosim_stops(probes, tmp_path):
+    """dst's doStep fails in the step from 3 ms: Ecos's step() returns as before and dst's outputs
+    read NaN from then on (its API reports nothing; whether the FMU's own message reaches Ecos's
+    asynchronous log is not asserted); libcosim's step() reports the failure."""
+    kw = {"signals": PROBE_SIGNALS}
+    proc = tool("ecos", probes["failing"], 0.006, tmp_path, parameter_set="export", **kw)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    got = proc.result
+    assert np.isfinite(got[:3]).all() and np.isnan(got[3:, 1:]).all()  # dst: NaN after the failure
+    assert np.allclose(got[3:, 0], OFFSET + 1e-3 * np.arange(4, 7))  # src goes on
+    failed = tool("libcosim", probes["failing"], 0.006, tmp_path, **kw)
+    assert failed.returncode == 3 and "step 4 failed" in failed.stderr, failed.stderr[-2000:]

@@ -19,8 +19,9 @@ __all__ = ["SIGNALS", "libcosim", "ecos", "fmpy"]
 SIGNALS = ["vehicle.az", "vehicle.ecc_fl", "vehicle.ecc_rr", "vehicle.zc", "vehicle.roll", "vehicle.pitch"]
 
 
-def libcosim(ssp: str, stop: float, step: float | None = None) -> np.ndarray:
-    """libcosim: ``from_ssp_file`` (the step from the OSP annotation unless ``step``, in s)."""
+def libcosim(ssp: str, stop: float, step: float | None = None, signals: list[str] = SIGNALS) -> np.ndarray:
+    """libcosim: ``from_ssp_file`` (the step from the OSP annotation unless ``step``, in s). A
+    step that libcosim reports failed raises (the row count says which)."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -28,20 +29,23 @@ def libcosim(ssp: str, stop: float, step: float | None = None) -> np.ndarray:
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     refs = []
-    for s in SIGNALS:
+    for s in signals:
         inst, var = s.split(".")
         si = ex.slave_index_from_instance_name(inst)
         refs.append((si, next(v.reference for v in ex.slave_variables(si) if v.name.decode() == var)))
     n = round(stop / 1e-3)
-    out = np.empty((n, len(SIGNALS)))
+    out = np.empty((n, len(signals)))
     for k in range(n):
-        ex.step()
+        if not ex.step():
+            raise RuntimeError(f"libcosim reports step {k + 1} failed")
         out[k] = [obs.last_real_values(si, [vr])[0] for si, vr in refs]
     del ex  # frees the instances
     return out
 
 
-def ecos(ssp: str, stop: float, step: float = 1e-3, parameter_set: str | None = None) -> np.ndarray:
+def ecos(
+    ssp: str, stop: float, step: float = 1e-3, parameter_set: str | None = None, signals: list[str] = SIGNALS
+) -> np.ndarray:
     """Ecos: ``EcosSimulation(step_size, ssp_path)`` then ``init(parameter_set=...)``."""
     from ecospy.EcosSimulation import EcosSimulation
 
@@ -50,17 +54,23 @@ def ecos(ssp: str, stop: float, step: float = 1e-3, parameter_set: str | None = 
         if not sim.init(parameter_set=parameter_set):
             raise RuntimeError("Ecos init failed")
         n = round(stop / step)
-        out = np.empty((n, len(SIGNALS)))
+        out = np.empty((n, len(signals)))
         for k in range(n):
             sim.step()
-            out[k] = [sim.get_real(s.replace(".", "::")) for s in SIGNALS]
+            out[k] = [sim.get_real(s.replace(".", "::")) for s in signals]
         sim.terminate()
     finally:
         sim.free()
     return out
 
 
-def fmpy(ssp: str, stop: float, step: float | None = None, parameters: str | None = None) -> np.ndarray:
+def fmpy(
+    ssp: str,
+    stop: float,
+    step: float | None = None,
+    parameters: str | None = None,
+    signals: list[str] = SIGNALS,
+) -> np.ndarray:
     """fmpy: ``simulate_ssp`` (its own default step unless ``step``), with the parameter set
     ``parameters`` (a member of the archive, read with ``read_ssv``) if given. Column 0 is time."""
     from fmpy.ssp.simulation import simulate_ssp
@@ -68,7 +78,7 @@ def fmpy(ssp: str, stop: float, step: float | None = None, parameters: str | Non
 
     pset = read_ssv(ssp, parameters) if parameters else None
     r = simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=pset)
-    return np.column_stack([r["time"]] + [r[s] for s in SIGNALS])
+    return np.column_stack([r["time"]] + [r[s] for s in signals])
 
 
 if __name__ == "__main__":
