@@ -81,14 +81,36 @@ def build_parser() -> argparse.ArgumentParser:
             help="override a parameter (repeatable)",
         )
 
+    def case_args(p, scenario_default: str | None = None, overrides: bool = True):
+        """--variant, --scenario and (unless sim_args adds it) --set: which case of the SSP."""
+        p.add_argument(
+            "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
+        )
+        if scenario_default is None:
+            p.add_argument(
+                "--scenario", metavar="NAME", help="scenario parameter set (see `iwm-cosim scenarios`)"
+            )
+        else:
+            p.add_argument(
+                "--scenario",
+                default=scenario_default,
+                metavar="NAME",
+                help=f"scenario (default {scenario_default})",
+            )
+        if overrides:
+            p.add_argument(
+                "--set",
+                action="append",
+                default=[],
+                metavar="COMP.PARAM=VALUE",
+                help="override a parameter (repeatable)",
+            )
+
     p = sub.add_parser(
         "run", help="run one scenario of one variant", description="Run one scenario of one SSP variant."
     )
     ssp_arg(p)
-    p.add_argument(
-        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
-    )
-    p.add_argument("--scenario", metavar="NAME", help="scenario parameter set (see `iwm-cosim scenarios`)")
+    case_args(p, overrides=False)
     sim_args(p)
     p.add_argument("--no-emc", action="store_true", help="feed the UEF back as zero (EMC neglected)")
     p.add_argument(
@@ -137,17 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
         "Ecos and fmpy run (README, 'Using the SSP in other tools').",
     )
     ssp_arg(p)
-    p.add_argument(
-        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
-    )
-    p.add_argument("--scenario", metavar="NAME", help="scenario parameter set (see `iwm-cosim scenarios`)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="COMP.PARAM=VALUE",
-        help="override a parameter (repeatable), as in `iwm-cosim run`",
-    )
+    case_args(p)
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_export)
@@ -183,13 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
         "start values, and the vehicle's, the UEFs' and the controller's forces as outputs.",
     )
     ssp_arg(p)
-    p.add_argument(
-        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
-    )
-    p.add_argument("--scenario", default="const_20", metavar="NAME", help="scenario (default const_20)")
-    p.add_argument(
-        "--set", action="append", default=[], metavar="COMP.PARAM=VALUE", help="override a parameter"
-    )
+    case_args(p, "const_20")
     p.add_argument(
         "--step", type=_positive_float, metavar="H", help="internal step in s (default: the SSP's)"
     )
@@ -208,10 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
         "report each metric's relative error.",
     )
     ssp_arg(p)
-    p.add_argument(
-        "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
-    )
-    p.add_argument("--scenario", default="const_20", metavar="NAME", help="scenario (default const_20)")
+    case_args(p, "const_20")
     p.add_argument(
         "--steps",
         metavar="H1,H2,...",
@@ -221,9 +224,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--reference-step", type=_positive_float, metavar="S", help="reference step in s (default 1e-4)"
     )
     p.add_argument("--stop-time", type=_positive_float, metavar="T", help="stop time (default: scenario)")
-    p.add_argument(
-        "--set", action="append", default=[], metavar="COMP.PARAM=VALUE", help="override a parameter"
-    )
     p.add_argument("--out", metavar="DIR", help="write convergence.json, convergence.csv and a PNG here")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_convergence)
