@@ -4,7 +4,7 @@ A SPEC is a TOML or JSON file::
 
     ssp = "build/ssp/IwmEv.ssp"        # optional (default: orchestrator.runs.default_ssp())
     variant = "SystemStructure"        # optional
-    scenario = "const_20"              # optional
+    scenario = "const_20"              # optional; or a list: every point runs in each
     stop_time = 3.0                    # optional, s
     step = 1e-3                        # optional, s
     emc = [true, false]                # optional: a bool or a list of bools (default true)
@@ -14,9 +14,20 @@ A SPEC is a TOML or JSON file::
     "controller.q_re" = [100, 500, 1000]
     "vehicle.road_gd_n0" = [16e-6, 64e-6]
 
+or, instead of ``[grid]``, an explicit list of points (a random or quasi-random design), each
+giving the same parameters::
+
+    [[points]]
+    "controller.ref_acc" = 0.5
+    "controller.ref_roll" = 0.01
+    [[points]]
+    "controller.ref_acc" = 1.2
+    "controller.ref_roll" = 0.004
+
 Every point is one :func:`orchestrator.runs.run` on a Dask worker (each worker process loads
-its own FMUs). The results table has one row per point, in grid order whatever the scheduling:
-the swept values, ``emc``, ``status`` and every metric (SI units). Needs the ``sweep`` extra
+its own FMUs), per scenario and ``emc`` value. The results table has one row per run, in order
+(emc, scenario, point) whatever the scheduling: the swept values, ``emc``, ``scenario``,
+``status`` and every metric (SI units). Needs the ``sweep`` extra
 (``pip install 'iwm-cosim[sweep]'``).
 """
 
@@ -37,7 +48,7 @@ from .errors import UserError, one_line
 
 __all__ = ["SweepSpec", "read_spec", "points", "run_point", "check_spec", "row", "write_csv", "sweep"]
 
-_KEYS = {"ssp", "variant", "scenario", "stop_time", "step", "emc", "set", "grid"}
+_KEYS = {"ssp", "variant", "scenario", "stop_time", "step", "emc", "set", "grid", "points"}
 
 
 @dataclass(frozen=True)
@@ -45,10 +56,11 @@ class SweepSpec:
     """A parsed SPEC (see the module docstring)."""
 
     path: str
-    grid: dict[str, list]
+    grid: dict[str, list]  # name -> values; with ``design`` the values of every point, in order
     ssp: str | None = None  # None: orchestrator.runs.default_ssp()
     variant: str | None = None
-    scenario: str | None = None
+    scenarios: tuple[str | None, ...] = (None,)  # None: the SSD's default scenario
+    design: bool = False  # True: ``grid`` lists points (``[[points]]``), not axes of a product
     stop_time: float | None = None
     step: float | None = None
     emc: tuple[bool, ...] = (True,)
@@ -73,18 +85,7 @@ def read_spec(path: str | Path) -> SweepSpec:
     unknown = sorted(set(data) - _KEYS)
     if unknown:
         raise UserError(f"sweep spec {p}: unknown key(s) {unknown}; allowed: {sorted(_KEYS)}")
-    grid = data.get("grid")
-    if not isinstance(grid, dict) or not grid:
-        raise UserError(f"sweep spec {p}: needs a non-empty [grid] of 'component.parameter' = [values]")
-    for name, values in grid.items():
-        comp, dot, param = name.partition(".")
-        if not (comp and dot and param):
-            raise UserError(f"sweep spec {p}: grid entry {name!r} is not 'component.parameter'")
-        if not isinstance(values, list) or not values:
-            raise UserError(f"sweep spec {p}: grid entry {name!r} must be a non-empty list")
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise UserError(f"sweep spec {p}: grid entry {name!r} has a non-numeric value {v!r}")
+    grid = _swept(p, data)
     emc = data.get("emc", True)
     emc = tuple(emc) if isinstance(emc, list) else (emc,)
     if not emc or not all(isinstance(e, bool) for e in emc):
@@ -96,9 +97,15 @@ def read_spec(path: str | Path) -> SweepSpec:
         v = data.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int | float) or not v > 0):
             raise UserError(f"sweep spec {p}: {key} must be a positive number, got {v!r}")
-    for key in ("ssp", "variant", "scenario"):
+    for key in ("ssp", "variant"):
         if key in data and not isinstance(data[key], str):
             raise UserError(f"sweep spec {p}: {key} must be a string")
+    scenarios = data.get("scenario")
+    scenarios = tuple(scenarios) if isinstance(scenarios, list) else (scenarios,)
+    if not scenarios or not all(s is None or isinstance(s, str) for s in scenarios):
+        raise UserError(f"sweep spec {p}: scenario must be a name or a non-empty list of names")
+    if len(set(scenarios)) != len(scenarios):
+        raise UserError(f"sweep spec {p}: scenario lists {list(scenarios)} with a repeat")
     ssp = data.get("ssp")
     if ssp is None:
         from .runs import default_ssp
@@ -111,7 +118,8 @@ def read_spec(path: str | Path) -> SweepSpec:
         grid={k: list(v) for k, v in grid.items()},
         ssp=ssp,
         variant=data.get("variant"),
-        scenario=data.get("scenario"),
+        scenarios=scenarios,
+        design="points" in data,
         stop_time=data.get("stop_time"),
         step=data.get("step"),
         emc=emc,
@@ -119,13 +127,57 @@ def read_spec(path: str | Path) -> SweepSpec:
     )
 
 
+def _swept(p: Path, data: dict) -> dict[str, list]:
+    """The swept parameters of a spec: ``[grid]`` (name -> values) or ``[[points]]`` (as name ->
+    the value of each point), checked."""
+    if ("grid" in data) == ("points" in data):
+        raise UserError(
+            f"sweep spec {p}: needs either a non-empty [grid] of 'component.parameter' = [values] "
+            "or a list of [[points]]"
+        )
+    if "grid" in data:
+        grid = data["grid"]
+        if not isinstance(grid, dict) or not grid:
+            raise UserError(f"sweep spec {p}: needs a non-empty [grid] of 'component.parameter' = [values]")
+        for name, values in grid.items():
+            if not isinstance(values, list) or not values:
+                raise UserError(f"sweep spec {p}: grid entry {name!r} must be a non-empty list")
+        where = "grid entry"
+    else:
+        design = data["points"]
+        if not isinstance(design, list) or not design or not all(isinstance(d, dict) and d for d in design):
+            raise UserError(f"sweep spec {p}: points must be a non-empty list of tables of parameter values")
+        names = list(design[0])
+        for k, d in enumerate(design, 1):
+            if set(d) != set(names):
+                raise UserError(
+                    f"sweep spec {p}: point {k} sets {sorted(d)}, point 1 {sorted(names)}: every point "
+                    "must set the same parameters"
+                )
+        grid = {n: [d[n] for d in design] for n in names}
+        where = "points entry"
+    for name, values in grid.items():
+        comp, dot, param = name.partition(".")
+        if not (comp and dot and param):
+            raise UserError(f"sweep spec {p}: {where} {name!r} is not 'component.parameter'")
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise UserError(f"sweep spec {p}: {where} {name!r} has a non-numeric value {v!r}")
+    return grid
+
+
 def points(spec: SweepSpec) -> list[dict]:
-    """The grid points in order: ``{"emc": bool, "values": {name: value}}``."""
+    """The runs in order: ``{"emc": bool, "scenario": name or None, "values": {name: value}}``."""
     names = list(spec.grid)
+    if spec.design:
+        combos = list(zip(*(spec.grid[n] for n in names), strict=True))
+    else:
+        combos = list(itertools.product(*(spec.grid[n] for n in names)))
     return [
-        {"emc": emc, "values": dict(zip(names, combo, strict=True))}
+        {"emc": emc, "scenario": scenario, "values": dict(zip(names, combo, strict=True))}
         for emc in spec.emc
-        for combo in itertools.product(*(spec.grid[n] for n in names))
+        for scenario in spec.scenarios
+        for combo in combos
     ]
 
 
@@ -139,7 +191,7 @@ def run_point(spec: SweepSpec, point: dict) -> dict:
         r = run(
             spec.ssp,
             variant=spec.variant,
-            scenario=spec.scenario,
+            scenario=point.get("scenario", spec.scenarios[0]),
             overrides=overrides,
             stop_time=spec.stop_time,
             step_size=spec.step,
@@ -170,24 +222,31 @@ def check_spec(spec: SweepSpec) -> None:
     from .manipulator import SetValues
     from .runs import prepared
 
-    with prepared(
-        spec.ssp,
-        variant=spec.variant,
-        scenario=spec.scenario,
-        overrides=list(spec.fixed),
-        stop_time=spec.stop_time,
-        step_size=spec.step,
-    ) as prep:
-        prep.require_window(f"sweep spec {spec.path}")
-        for name, values in spec.grid.items():
-            SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
+    for scenario in spec.scenarios:
+        with prepared(
+            spec.ssp,
+            variant=spec.variant,
+            scenario=scenario,
+            overrides=list(spec.fixed),
+            stop_time=spec.stop_time,
+            step_size=spec.step,
+        ) as prep:
+            prep.require_window(f"sweep spec {spec.path}" + (f", scenario {scenario}" if scenario else ""))
+            for name, values in spec.grid.items():
+                SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
 
 
 def row(point: dict, result: dict | None) -> dict:
-    """The results-table row of ``point``: its swept values, ``emc``, ``status``, the metrics and,
+    """The results-table row of ``point``: its swept values, ``emc``, ``scenario`` (empty: the
+    SSD's default), ``status``, the metrics and,
     for a point that did not succeed, ``error``. ``None``: not finished (status ``pending``)."""
     res = result or {"status": "pending", "metrics": {}}
-    out = {**point["values"], "emc": point["emc"], "status": res["status"]}
+    out = {
+        **point["values"],
+        "emc": point["emc"],
+        "scenario": point.get("scenario") or "",
+        "status": res["status"],
+    }
     out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})
     if res.get("window"):
         out["window_start"], out["window_end"] = (float(t) for t in res["window"])

@@ -183,6 +183,11 @@ def test_compare_runs_every_variant_and_reports_failures(capsys, ssp):
     "spec, message",
     [
         ("grid = 3", "needs a non-empty [grid]"),
+        ("", "needs either a non-empty [grid]"),
+        ('[grid]\n"g.gain" = [1.0]\n[[points]]\n"g.gain" = 1.0', "needs either"),
+        ('[[points]]\n"g.gain" = 1.0\n[[points]]\n"g.tau" = 1.0', "point 2 sets ['g.tau']"),
+        ('[[points]]\n"g.gain" = "x"', "points entry 'g.gain' has a non-numeric value"),
+        ('scenario = ["fast", "fast"]\n[grid]\n"g.gain" = [1.0]', "with a repeat"),
         ('[grid]\n"gain" = [1.0]', "is not 'component.parameter'"),
         ('[grid]\n"g.gain" = ["x"]', "non-numeric value"),
         ('colour = "red"\n[grid]\n"g.gain" = [1.0]', "unknown key(s) ['colour']"),
@@ -204,7 +209,28 @@ def test_sweep_runs_the_grid_on_dask_in_grid_order(capsys, tmp_path, ssp):
     report = _one_json(out)
     assert [p["g.gain"] for p in report["points"]] == [0.5, 4.0, 2.0]
     assert all(p["status"] == "ok" for p in report["points"])
-    assert (tmp_path / "out" / "sweep.csv").read_text().splitlines()[0].startswith("g.gain,emc,status")
+    assert (
+        (tmp_path / "out" / "sweep.csv").read_text().splitlines()[0].startswith("g.gain,emc,scenario,status")
+    )
+
+
+def test_sweep_runs_listed_points_in_each_scenario(capsys, tmp_path, ssp):
+    # The scenarios set g.gain themselves (slow 0.5, fast 4.0); the points set g.tau.
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f'ssp = "{ssp}"\nstop_time = 0.01\nscenario = ["slow", "fast"]\n'
+        '[[points]]\n"g.tau" = 0.2\n[[points]]\n"g.tau" = 0.05\n'
+    )
+    code, out, err = _cli(capsys, "sweep", spec, "--workers", "1", "--json")
+    assert code == 0, err
+    rows = _one_json(out)["points"]
+    assert [(p["scenario"], p["g.tau"]) for p in rows] == [
+        ("slow", 0.2),
+        ("slow", 0.05),
+        ("fast", 0.2),
+        ("fast", 0.05),
+    ]
+    assert all(p["status"] == "ok" for p in rows)
 
 
 def test_paper_and_convergence_reject_bad_arguments(capsys, ssp):
