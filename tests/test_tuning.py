@@ -1,0 +1,108 @@
+"""The controller-tuning driver (benchmarks/tune_dmpc.py) on synthetic results: its objective, its
+Pareto filter, its search and its report; the co-simulations themselves are the sweep's (tested in
+test_cli and test_cluster)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks import tune_dmpc as td
+from benchmarks.study_controllers import KEYS, TARGETS
+
+
+def reductions_meeting(offset: float) -> dict:
+    return {scen: {k: t + offset for k, t in targets.items()} for scen, targets in TARGETS.items()}
+
+
+def test_shortfall_counts_missed_points_and_losses_to_the_pid():
+    assert td.shortfall(reductions_meeting(0.0), None) == 0.0
+    assert td.shortfall(reductions_meeting(1.0), reductions_meeting(0.0)) == 0.0
+    red = reductions_meeting(0.0)
+    red["accel_0_5"]["roll_rms"] -= 4.0  # 4 points short of the target ...
+    pid = reductions_meeting(0.0)
+    pid["const_20"]["bva_rms"] += 2.5  # ... and 2.5 points worse than the PID elsewhere
+    # roll: 4 short of the target and 4 below the PID (which meets it); bva: 2.5 below the PID
+    assert td.shortfall(red, pid) == pytest.approx(4.0 + 4.0 + 2.5)
+    assert td.shortfall(red, None) == pytest.approx(4.0)
+
+
+def test_pid_distance_is_zero_on_the_papers_pid_column():
+    assert td.pid_distance(dict(td.PID_TARGET)) == 0.0
+    off = {**td.PID_TARGET, "roll_rms": td.PID_TARGET["roll_rms"] + 3.0}
+    assert td.pid_distance(off) == pytest.approx(9.0)
+    assert td.PID_TARGET["roll_rms"] == pytest.approx(100 * (1 - 0.0038 / 0.0054))  # Table 2, not rounded
+
+
+def test_pareto_mask_keeps_exactly_the_non_dominated_points():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(200, 2))
+    keep = td.pareto_mask(pts)
+    for i, p in enumerate(pts):
+        dominated = any(np.all(q >= p) and np.any(q > p) for q in pts)
+        assert keep[i] == (not dominated)
+    assert td.pareto_mask(np.array([[1.0, 1.0], [1.0, 1.0]])).all()  # equal points dominate nothing
+
+
+def test_the_global_design_is_deterministic_log_uniform_and_starts_at_the_defaults():
+    defaults = {"controller.ref_acc": 0.84, "controller.ref_roll": 0.008}
+    a = td.sobol(tuple(defaults), defaults, 64, seed=7)
+    assert a == td.sobol(tuple(defaults), defaults, 64, seed=7) and a[0] == defaults
+    ratios = np.log([[p[k] / defaults[k] for k in defaults] for p in a[1:]]) / np.log(td.SPAN)
+    assert ratios.min() >= -1 and ratios.max() <= 1
+    assert np.all(np.abs(ratios.mean(axis=0)) < 0.1)  # balanced around the defaults
+
+
+class FakeTuner:
+    """Co-simulations replaced by a smooth function with its optimum at ``ref_acc = 2``."""
+
+    def __init__(self):
+        self.calls = []
+
+    def sweep(self, name, variant, design, **kw):
+        self.calls.append(name)
+        return [{"const_20": {"x": np.log(p["controller.ref_acc"] / 2.0) ** 2}} for p in design]
+
+
+def test_pattern_search_walks_to_the_optimum_and_refines_its_step():
+    tuner = FakeTuner()
+    start = {"controller.ref_acc": 0.5}
+    best, score, log = td.pattern_search(
+        tuner, "t", "V", start, np.log(0.25) ** 2, lambda r: r["const_20"]["x"], rounds=4
+    )
+    assert best["controller.ref_acc"] == pytest.approx(2.0) and score == pytest.approx(0.0, abs=1e-12)
+    assert [entry["improved"] for entry in log] == [True, True, False, False]
+    assert log[-1]["factor"] < log[0]["factor"]
+
+
+def test_the_report_tables_and_figure(tmp_path):
+    from benchmarks.tune_report import worst_misses, write_report
+
+    rng = np.random.default_rng(0)
+    metrics = {scen: dict.fromkeys(KEYS, 1.0) for scen in TARGETS}
+    red = reductions_meeting(-1.0)
+    seeds = {
+        s: {"passive": metrics, "pid_red": reductions_meeting(-5.0), "dmpc_red": red, "shortfall": 12.0}
+        for s in (1, 2, 3)
+    }
+    report = {
+        "runs": 10,
+        "wall_s": 1.0,
+        "batches": [{"name": "x", "runs": 10, "wall_s": 1.0}],
+        "pid": {"parameters": {"controller.kp_heave": 1.0}, "distance": 2.0},
+        "dmpc": {"parameters": {"controller.ref_acc": 1.0}, "shortfall": 12.0, "default_shortfall": 20.0},
+        "seeds": seeds,
+        "centralised": [
+            {
+                "reductions": {
+                    scen: {k: float(rng.normal(t, 5)) for k, t in TARGETS[scen].items()} for scen in TARGETS
+                }
+            }
+            for _ in range(30)
+        ],
+    }
+    write_report(report, tmp_path)
+    text = (tmp_path / "tuning.md").read_text()
+    assert text.count("| Body acceleration (m/s²) |") == 2 and "shortfall 12.0" in text
+    assert (tmp_path / "pareto.png").stat().st_size > 10_000
+    assert len(worst_misses(red)) == 12 and worst_misses(reductions_meeting(0.0)) == []
