@@ -274,7 +274,9 @@ def test_force_bound_holds_and_is_active(states, mode):
     box-constrained KKT conditions of the condensed problem."""
     u_max = 60.0
     ctrl = vehicle_controller(
-        DmpcParams(u_max=u_max, sd_max=1.0, tdl_max=1e5, osqp_eps_abs=1e-7, osqp_eps_rel=1e-7)
+        DmpcParams(
+            u_max=u_max, sd_max=1.0, tdl_max=1e5, osqp_eps_abs=1e-7, osqp_eps_rel=1e-7, osqp_max_iter=50_000
+        )
     )
     active = 0
     for x0, w in states:
@@ -293,7 +295,9 @@ def test_force_bound_holds_and_is_active(states, mode):
 
 
 def test_soft_deflection_limit_reduces_the_predicted_violation(states):
-    loose = vehicle_controller(DmpcParams(sd_max=1.0))
+    # The force bound is loosened so that it does not decide the test: at 2000 N it is active
+    # when halving this state's worst deflection, and then caps what any SD penalty can remove.
+    loose = vehicle_controller(DmpcParams(sd_max=1.0, u_max=1e5))
     x0, w = max(states, key=lambda s: float(np.max(np.abs(loose.problem.constraint_offset(s[0], s[1])))))
     free = loose.solve(x0, w, mode="centralised")
     pb = loose.problem
@@ -308,7 +312,7 @@ def test_soft_deflection_limit_reduces_the_predicted_violation(states):
 
     sd_free = worst_sd(loose, free)
     limit = 0.5 * sd_free
-    tight = vehicle_controller(DmpcParams(sd_max=limit))
+    tight = vehicle_controller(DmpcParams(sd_max=limit, u_max=1e5))
     sd_tight = worst_sd(tight, tight.solve(x0, w, mode="centralised"))
     assert sd_tight < sd_free
     assert sd_tight - limit < 0.25 * (sd_free - limit)  # most of the violation is removed

@@ -171,13 +171,19 @@ def full_car_matrices(p) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 
 
 def random_response_rms(p, spec: RoadSpec, v: float) -> np.ndarray:
-    """RMS of (z_c, theta, phi) on the random road at speed v (m/s), in the frequency domain:
-    each track's temporal PSD Gd(f/v)/v, the left/right cross-spectrum gamma(n)·Gd/v, the rear
-    wheels the front ones delayed by the wheelbase/v."""
+    """RMS of (z_c, theta, phi, body acceleration z_c'', front-left suspension deflection
+    z_b - z_s) on the random road at speed v (m/s), in the frequency domain: each track's
+    temporal PSD Gd(f/v)/v, the left/right cross-spectrum gamma(n)·Gd/v, the rear wheels the front
+    ones delayed by the wheelbase/v."""
     m, c, k, b = full_car_matrices(p)
     f = np.geomspace(spec.n_min * v, spec.n_max * v, 8000)
     w, n = 2 * np.pi * f, f / v
     h = np.linalg.solve(-(w**2)[:, None, None] * m + 1j * w[:, None, None] * c + k, b)  # (f, 11, 4)
+    sd_fl = np.zeros(11)
+    sd_fl[[0, 1, 2, 3]] = 1.0, -p.a, p.T_f / 2, -1.0
+    h = np.concatenate(
+        [h[:, :3], -(w**2)[:, None, None] * h[:, :1], np.einsum("i,fij->fj", sd_fl, h)[:, None]], 1
+    )
     delay = np.exp(-1j * w * p.wheelbase / v)
     ones, zeros = np.ones_like(delay), np.zeros_like(delay)
     h_left = np.einsum("fij,fj->fi", h, np.stack([ones, zeros, delay, zeros], 1))
@@ -185,30 +191,38 @@ def random_response_rms(p, spec: RoadSpec, v: float) -> np.ndarray:
     gamma = track_coherence(spec, n)[:, None]
     s_track = (iso8608_psd(n, spec.effective_gd_n0, spec.n0, spec.waviness) / v)[:, None]
     s_out = (abs(h_left) ** 2 + abs(h_right) ** 2 + 2 * gamma * (h_left * h_right.conj()).real) * s_track
-    return np.sqrt(np.trapezoid(s_out, f, axis=0))[:3]
+    return np.sqrt(np.trapezoid(s_out, f, axis=0))
 
 
 @pytest.mark.slow
-def test_passive_heave_pitch_and_roll_on_the_isotropic_road_match_the_linear_spectral_calculation():
+def test_passive_ride_on_the_isotropic_road_matches_the_linear_spectral_calculation():
     """148 s at 20 m/s on a 3000 m class B isotropic road (one period: every component's share
-    is realised) against the independent frequency-domain RMS of the hand-written linear car."""
+    is realised) against the independent frequency-domain RMS of the hand-written linear car:
+    heave, pitch, roll, body acceleration, front-left suspension deflection."""
     v, spec = 20.0, RoadSpec(length=3000.0, seed=1, coherence_model="isotropic")
     veh = Vehicle(P, RoadProfile(spec), constant(v, 148.0))
-    x_index = [IDX["zc"], IDX["pitch"], IDX["roll"]]
-    rec = np.empty((148_000, 3))
+    x_index = [IDX["zc"], IDX["pitch"], IDX["roll"], IDX["vzc"], IDX["zs_fl"]]
+    rec = np.empty((148_000, 5))
     for k in range(rec.shape[0]):
         x = veh.state
         rec[k] = x[x_index]
         vx = x[IDX["vx"]]
         resist = 0.5 * P.air_density * P.drag_area * vx * vx + P.tyre.rolling_resistance * VP.m_total * VP.g
         veh.advance(k * 1e-3, 1e-3, np.full(4, resist * P.wheel_radius / 4 + 100.0 * (v - vx)), Z4)
-    simulated = np.sqrt(np.mean(rec[5000:] ** 2, axis=0))  # after the start transient
+    zc, theta, phi, vzc, zs_fl = rec[5000:].T  # after the start transient
+    acc = np.diff(vzc) / 1e-3  # the difference quotient: 0.02 % low at the 11 Hz wheel hop
+    sd_fl = zc - VP.a * theta + VP.T_f / 2 * phi - zs_fl
+    simulated = np.sqrt([np.mean(x**2) for x in (zc, theta, phi, acc, sd_fl)])
     spectral = random_response_rms(VP, spec, v)
-    print(f"heave/pitch/roll RMS simulated {simulated}, spectral {spectral}")
+    print(f"heave/pitch/roll/acc/SD_fl RMS simulated {simulated}, spectral {spectral}")
     assert simulated == pytest.approx(spectral, rel=0.05)
     # The coherence matters: with independent tracks the same car rolls > 3x as much.
     independent = random_response_rms(VP, replace(spec, coherence_model="independent"), v)
     assert independent[2] > 3.0 * simulated[2] and independent[0] < 0.8 * simulated[0]
+    # docs/model.md (passive against the paper): this car's SD per body acceleration at 20 m/s
+    # is a property of the car (any road of the ISO shape), far from the paper's 0.73/0.62.
+    ratio = 100 * spectral[4] / spectral[3]  # cm per m/s²
+    assert 0.8 < ratio < 1.05 and ratio < 0.9 * (0.7319 / 0.6202)
 
 
 @pytest.mark.slow

@@ -224,6 +224,5 @@ def test_coherence_model_parameter_selects_the_road_and_follows_the_track_width(
         pytest.approx(float(road.height(0, s)), rel=1e-12),
         pytest.approx(float(road.height(1, s)), rel=1e-12),
     )
-    assert zg_fr != pytest.approx(
-        float(RoadProfile(RoadSpec()).height(1, s)), rel=1e-3
-    )  # not the independent track
+    independent = RoadProfile(RoadSpec(coherence_model="independent", track_spacing=track_width))
+    assert zg_fr != pytest.approx(float(independent.height(1, s)), rel=1e-3)

@@ -32,9 +32,9 @@ class DmpcParams:
     r_corner: float = 0.1  # Ri on F_a
     omega_corner: float = 0.2  # ω_i
     omega_body: float = 0.2  # ω_5
-    y_ref_body: tuple[float, float, float] = (0.84, 0.014, 0.008)  # m/s², rad, rad (tuned, see docs)
-    y_ref_corner: tuple[float, float, float] = (0.016, 1.5e-3, 3.0e-3)  # m, m, m (tuned, see docs)
-    u_ref: float = 100.0  # N
+    y_ref_body: tuple[float, float, float] = (0.84, 0.014, 0.004)  # m/s², rad, rad (tuned, see docs)
+    y_ref_corner: tuple[float, float, float] = (0.008, 1.5e-3, 3.0e-3)  # m, m, m (tuned, see docs)
+    u_ref: float = 200.0  # N (tuned with the output scales)
     u_max: float = 2000.0  # N, |F_a| ≤ u_max (hard)
     sd_max: float = 0.05  # m, soft limit on |z_b − z_s|
     tdl_max: float = 1500.0  # N, soft limit on |k_t (z_r − z_g)|

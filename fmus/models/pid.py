@@ -32,9 +32,10 @@ class PidParams:
     """Gains per mode as ``(Kp, Ki, Kd)``: heave in N/m, N/(m·s), N·s/m; pitch and roll in N·m/rad,
     N·m/(rad·s), N·m·s/rad. ``period`` s; ``u_max`` N; ``tracking_time`` s (anti-windup)."""
 
-    heave: tuple[float, float, float] = (125.0, 21.0, 3590.0)
-    pitch: tuple[float, float, float] = (198.0, 9.3, 0.0)
-    roll: tuple[float, float, float] = (1735.0, 14.1, 2544.0)
+    # calibrated on the coupled co-simulation to the paper's PID column (benchmarks/tune_dmpc.py)
+    heave: tuple[float, float, float] = (429.0, 11.1, 4160.0)
+    pitch: tuple[float, float, float] = (602.0, 18.2, 0.0)
+    roll: tuple[float, float, float] = (5500.0, 5.54, 879.0)
     period: float = 5e-3
     u_max: float = 2000.0
     tracking_time: float = 0.05

@@ -25,11 +25,10 @@ Construction (see ``docs/model.md``):
 - Left/right coherence (``coherence_model``): the right track has the left track's amplitudes (so
   exactly the same PSD) and phases ``φ_R,k = φ_L,k + β_k·u_k`` with ``u_k ~ U(−1, 1)`` and
   ``sin β_k / β_k = γ(n_k)``, so the expected normalised cross-spectrum of the two tracks is γ(n).
-  ``"isotropic"``: γ(n) of two parallel lines ``track_spacing`` apart on one homogeneous
+  ``"isotropic"`` (default): γ(n) of two parallel lines ``track_spacing`` apart on one homogeneous
   isotropic surface whose every line has the ISO PSD (Kamash & Robson 1978; Bogsjö 2007),
   :func:`isotropic_coherence`: near 1 for wavelengths much longer than the track, → 0 for shorter.
-  ``"constant"``: γ = ``coherence`` at every n. ``"independent"`` (default, until the controllers
-  are retuned on the isotropic road): γ = 0 (β = π).
+  ``"constant"``: γ = ``coherence`` at every n. ``"independent"``: γ = 0 (β = π).
 """
 
 from __future__ import annotations
@@ -100,7 +99,7 @@ class RoadSpec:
     n_max: float = 2.83
     length: float = 300.0
     seed: int = 1
-    coherence_model: str = "independent"
+    coherence_model: str = "isotropic"
     coherence: float = 0.0
     track_spacing: float = 1.33
     lead_in: float = 2.0
