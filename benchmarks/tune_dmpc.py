@@ -40,10 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.models.dmpc import DMPC_PARAMETERS, DmpcParams
 from fmus.models.pid import PidParams
 
 from .study_controllers import KEYS, PAPER, TARGETS, reductions
+from .study_cosim_controllers import default_value as dmpc_default
 
 __all__ = ["main", "shortfall", "pid_distance", "pareto_mask"]
 
@@ -60,13 +60,6 @@ SPAN = 4.0  # the global design covers default / SPAN … default * SPAN
 PID_TARGET = {  # the paper's PID reductions, Table 2 (%)
     k: 100.0 * (1.0 - pid / passive) for k, (passive, pid, _) in PAPER["const_20"].items()
 }
-
-
-def dmpc_default(name: str) -> float:
-    field, _ = DMPC_PARAMETERS[name]
-    if isinstance(field, tuple):
-        return float(getattr(DmpcParams(), field[0])[field[1]])
-    return float(getattr(DmpcParams(), field))
 
 
 def pid_default(name: str) -> float:
