@@ -444,9 +444,7 @@ def cmd_paper(args) -> int:
         _emit(report)
     else:
         print(markdown)
-        print()
-        print("\n".join(f"- {f}" for f in report["findings"]))
-        print(f"\nwrote {args.out}/ (tables.md, findings.md, figures, runs/)")
+        print(f"\nwrote {args.out}/ (report.md, tables.md, tables.json, findings.md, figures, runs/)")
     failed = [k for k, r in report["runs"].items() if r["status"] != "ok"]
     for k in failed:
         print(f"{PROG} paper: {k} failed: {report['runs'][k]['error']}", file=sys.stderr)

@@ -11,12 +11,13 @@ __all__ = ["Progress"]
 
 class Progress:
     """A ``progress(k, n, t)`` callback (step ``k`` of ``n``, simulated time ``t`` in s) labelled
-    ``label``; call :meth:`close` when the run ends."""
+    ``label``, counting in ``unit`` (default steps); call :meth:`close` when the run ends."""
 
     EVERY_S = 10.0
 
-    def __init__(self, label: str):
+    def __init__(self, label: str, unit: str = "step"):
         self.label = label
+        self.unit = unit
         self.bar = None
         self.tty = sys.stderr.isatty()
         self.start = time.perf_counter()
@@ -28,12 +29,12 @@ class Progress:
             if self.bar is None:
                 from tqdm import tqdm
 
-                self.bar = tqdm(total=n, desc=self.label, unit="step", file=sys.stderr, leave=False)
+                self.bar = tqdm(total=n, desc=self.label, unit=self.unit, file=sys.stderr, leave=False)
             self.bar.update(k - self.bar.n)
         elif n >= 1000 and (100 * k >= self.next_line * n or time.perf_counter() - self.last >= self.EVERY_S):
             self.last = time.perf_counter()
             print(
-                f"{self.label}: {100 * k // n:3d} %  t={t:.4g} s  {k}/{n} steps  "
+                f"{self.label}: {100 * k // n:3d} %  t={t:.4g} s  {k}/{n} {self.unit + 's' if self.unit == 'step' else self.unit}  "
                 f"{time.perf_counter() - self.start:.1f} s wall",
                 file=sys.stderr,
                 flush=True,

@@ -1,6 +1,7 @@
 """The paper study's tables: Tables 1 and 2 in the paper's layout (passive, PID, DMPC, and the
-reductions, the paper's own values beside ours) and the EMC table (each variant with and without
-the electromechanical coupling), as rows and as markdown. The paper's published values here are
+reductions, the paper's own values beside ours), the same comparison for every other scenario
+(supplementary), and the EMC tables (with against without the electromechanical coupling: each
+variant at 20 m/s, passive in the fishhook with its lateral metrics), as rows and as markdown. The paper's published values here are
 for comparison only: nothing in them is an input to a simulation.
 """
 
@@ -19,6 +20,9 @@ __all__ = [
     "emc_table",
     "markdown_controller_table",
     "markdown_emc_table",
+    "markdown_supplementary_table",
+    "run_values",
+    "TABLE_SCENARIOS_NAMES",
 ]
 
 # The paper's Tables 1 and 2 (values in the paper's units: m/s², cm, N, rad, rad, mm), printed
@@ -48,12 +52,37 @@ DISPLAY = {
     "pitch_rms": ("Body pitch angle", "rad", 1.0),
     "re_rms": ("Relative eccentricity", "mm", 1000.0),
 }
+# the fishhook's lateral metrics (and the RCF's RMS, ours: the paper's Fig. 12 compares RMS)
+DISPLAY_LATERAL = {
+    "yaw_rate_rms": ("Yaw rate", "rad/s", 1.0),
+    "sideslip_rms": ("Sideslip angle", "rad", 1.0),
+    "rcf_rms": ("Rollover critical factor", "1", 1.0),
+    "rcf_max": ("Rollover critical factor, max", "1", 1.0),
+}
+#: the scenarios of the paper's Tables 1 and 2
+TABLE_SCENARIOS_NAMES = ("accel_0_5", "const_20")
 CONTROLLERS = (("Passive", "passive"), ("Pid", "PID"), ("SystemStructure", "DMPC"))
 
 
-def controller_table(results: dict[str, dict], scenario: str, paper: dict) -> list[dict]:
+def run_values(res: dict | None) -> dict | None:
+    """A run's metrics (SI) with ``uef_rms`` (N, front left) and, where recorded, ``rcf_rms``
+    over the metrics' window, both from its recording; ``None`` for a missing or failed run."""
+    if not res or res.get("status") != "ok" or not res.get("metrics"):
+        return None
+    out = dict(res["metrics"])
+    rec, window = res.get("recording"), res.get("window")
+    if rec is not None:
+        if "uef_fl.force" in rec.columns:
+            out["uef_rms"] = signal_rms(rec, "uef_fl.force", window)
+        if "rcf_max" in out and "vehicle.rcf" in rec.columns:
+            out["rcf_rms"] = signal_rms(rec, "vehicle.rcf", window)
+    return out
+
+
+def controller_table(results: dict[str, dict], scenario: str, paper: dict | None = None) -> list[dict]:
     """Rows of the paper's Table 1/2 layout from our runs: per metric the passive, PID and DMPC
-    values (paper units), the per-cent *decrease* against passive, and the paper's values."""
+    values (paper units), the per-cent *decrease* against passive, and the paper's values
+    (``paper``; ``None``: a scenario the paper gives no table for)."""
     rows = []
     runs = {name: results.get(f"{scenario}_{v}_emc_on") for v, name in CONTROLLERS}
     base = runs["passive"]
@@ -65,6 +94,9 @@ def controller_table(results: dict[str, dict], scenario: str, paper: dict) -> li
             row[name] = value * factor if value is not None else None
             if name != "passive" and value is not None and base and base["status"] == "ok":
                 row[f"{name}_decrease_pct"] = -percent_change({key: value}, {key: base["metrics"][key]})[key]
+        if paper is None:
+            rows.append(row)
+            continue
         for i, name in enumerate(("passive", "PID", "DMPC")):
             row[f"paper_{name}"] = paper[key][i]
         p = paper[key]
@@ -96,43 +128,36 @@ def markdown_controller_table(rows: list[dict], title: str) -> str:
     return "\n".join(lines)
 
 
-def emc_table(results: dict[str, dict], variants: list[str]) -> list[dict]:
-    """const_20: each variant's metrics with and without EMC and the change EMC makes (%)."""
+def emc_table(results: dict[str, dict], variants: list[str], scenario: str = "const_20") -> list[dict]:
+    """Each variant's metrics in ``scenario`` with and without EMC and the change EMC makes (%):
+    the six metrics, the UEF RMS (front left) and, in the fishhook, the lateral metrics."""
     rows = []
+    display = {**DISPLAY, "uef_rms": ("UEF, front left", "N", 1.0), **DISPLAY_LATERAL}
     for v in variants:
-        on, off = results.get(f"const_20_{v}_emc_on"), results.get(f"const_20_{v}_emc_off")
-        if not (on and off and on["status"] == off["status"] == "ok"):
+        on = run_values(results.get(f"{scenario}_{v}_emc_on"))
+        off = run_values(results.get(f"{scenario}_{v}_emc_off"))
+        if not (on and off):
             continue
-        change = percent_change(on["metrics"], off["metrics"])
-        for key in METRIC_KEYS:
-            label, unit, factor = DISPLAY[key]
-            rows.append(
-                {
-                    "variant": v,
-                    "metric": label,
-                    "unit": unit,
-                    "emc_off": off["metrics"][key] * factor,
-                    "emc_on": on["metrics"][key] * factor,
-                    "change_pct": change[key],
-                }
-            )
-        uef = [signal_rms(r["recording"], "uef_fl.force", r.get("window")) for r in (off, on)]
-        rows.append(
-            {
-                "variant": v,
-                "metric": "UEF, front left",
-                "unit": "N",
-                "emc_off": uef[0],
-                "emc_on": uef[1],
-                "change_pct": 100 * (uef[1] - uef[0]) / uef[0] if uef[0] else None,
-            }
-        )
+        change = percent_change(on, off)
+        for key, (label, unit, factor) in display.items():
+            if key in on and key in off:
+                rows.append(
+                    {
+                        "variant": v,
+                        "metric": label,
+                        "key": key,
+                        "unit": unit,
+                        "emc_off": off[key] * factor,
+                        "emc_on": on[key] * factor,
+                        "change_pct": change[key],
+                    }
+                )
     return rows
 
 
-def markdown_emc_table(rows: list[dict]) -> str:
+def markdown_emc_table(rows: list[dict], title: str = "EMC on against EMC off, constant 20 m/s") -> str:
     lines = [
-        "### EMC on against EMC off, constant 20 m/s",
+        f"### {title}",
         "",
         "| variant | metric | EMC off | EMC on | change |",
         "|---|---|---|---|---|",
@@ -143,4 +168,25 @@ def markdown_emc_table(rows: list[dict]) -> str:
             f"| {name} | {r['metric']} ({r['unit']}) | {_fmt(r['emc_off'])} | "
             f"{_fmt(r['emc_on'])} | {_fmt(r['change_pct'], '+.1f')} % |"
         )
+    return "\n".join(lines)
+
+
+def markdown_supplementary_table(results: dict[str, dict], scenarios: list[str]) -> str:
+    """Our extension: the reductions of PID and DMPC against passive (EMC on) in every other
+    scenario, one row per scenario, one column per metric."""
+    head = " | ".join(f"{DISPLAY[k][0]}" for k in METRIC_KEYS)
+    lines = [
+        "### Supplementary: PID / DMPC reduction against passive in every other scenario (EMC on)",
+        "",
+        f"| scenario | {head} |",
+        "|---|" + "---|" * len(METRIC_KEYS),
+    ]
+    for name in scenarios:
+        rows = {r["key"]: r for r in controller_table(results, name)}
+        cells = [
+            f"{_fmt(rows[k].get('PID_decrease_pct'), '.1f')} / {_fmt(rows[k].get('DMPC_decrease_pct'), '.1f')} %"
+            for k in METRIC_KEYS
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "Each cell: PID ↓ / DMPC ↓ (reduction of the RMS against passive; negative: worse)."]
     return "\n".join(lines)

@@ -1,12 +1,13 @@
-"""The paper's study (``iwm-cosim paper``, ``make run``): the runs behind the paper's Figures 4–7,
-15–16 and Tables 1–2, from the co-simulation of the SSP; the tables are made by
-:mod:`orchestrator.report`, the figures by :mod:`orchestrator.figures`, the findings by
-:mod:`orchestrator.findings`.
+"""The paper's study (``iwm-cosim paper``, ``make run``): every run behind the paper's results
+section (Figs. 4–12, 15–16, Tables 1–2), from the co-simulation of the SSP. The tables are made
+by :mod:`orchestrator.report`, the figures by :mod:`orchestrator.figures`, the findings by
+:mod:`orchestrator.findings`, the one page that shows them all (``report.md``) by
+:mod:`orchestrator.reportmd`.
 
 - the motor's UEF characteristic (:mod:`orchestrator.characteristic`);
-- constant 20 m/s on class B, every variant, with and without EMC (Fig. 4, Table 2);
-- the 0–5 m/s acceleration, every variant with EMC, and passive without EMC (Figs. 6–7, 15,
-  Table 1).
+- every scenario of the SSP (constant 5–20 m/s, the acceleration and deceleration phases, the
+  fishhook): passive with and without EMC (Figs. 4–12), PID and DMPC with EMC (Tables 1–2 and the
+  supplementary table); at 20 m/s also PID and DMPC without EMC (the EMC table).
 
 Every number in the outputs comes from these runs; the paper's published values are printed
 beside them, labelled as the paper's, for comparison only. Runs go to a process pool (each
@@ -17,38 +18,26 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .figures import figure_controllers, figure_emc
-from .findings import findings
 from .jsonio import write_json
 from .observer import write_csv, write_parquet
-from .report import (
-    PAPER_TABLE_1,
-    PAPER_TABLE_2,
-    controller_table,
-    emc_table,
-    markdown_controller_table,
-    markdown_emc_table,
-)
+from .report import TABLE_SCENARIOS_NAMES
 
-__all__ = [
-    "Job",
-    "PAPER_TABLE_1",
-    "PAPER_TABLE_2",
-    "paper_study",
-    "controller_table",
-    "emc_table",
-    "findings",
-    "jobs_for",
-]
+__all__ = ["Job", "QUICK_SPAN", "TABLE_SCENARIOS", "paper_study", "jobs_for", "scenario_objects"]
+
+#: s of each run past its scenario's RMS window start in a quick study (``--quick``).
+QUICK_SPAN = 1.0
+#: The scenarios of the paper's Tables 1 and 2: every study runs them.
+TABLE_SCENARIOS = TABLE_SCENARIOS_NAMES
+CONTROLLED = ("Pid", "SystemStructure")
 
 
 @dataclass(frozen=True)
 class Job:
-    """One co-simulation run of the study."""
+    """One co-simulation run of the study (``stop_time`` in s; ``None``: the scenario's)."""
 
     variant: str
     scenario: str
@@ -72,18 +61,54 @@ def _run_job(ssp: str, job: Job) -> dict:
         "window": r.window,
         "wall_s": r.wall_s,
         "steps": r.steps,
+        "stop_time": r.stop_time,
         "recording": r.recording,
     }
 
 
-def jobs_for(variants: list[str], *, quick: bool) -> list[Job]:
-    """The study's runs for the variants an SSP has (``quick``: 3 s of const_20)."""
-    const_stop = 3.0 if quick else None
-    jobs = [Job(v, "const_20", emc, const_stop) for v in variants for emc in (True, False)]
-    jobs += [Job(v, "accel_0_5", True) for v in variants]
-    if "Passive" in variants:
-        jobs.append(Job("Passive", "accel_0_5", False))
+def jobs_for(variants: list[str], scenarios: dict[str, object], *, span: float | None = None) -> list[Job]:
+    """The study's runs for the variants and scenarios (name -> its
+    :class:`fmus.models.scenario.Scenario`) of an SSP; ``span`` (s): stop each run that long
+    after its scenario's RMS window opens (a quick study), else run the whole scenario."""
+
+    def stop(name: str) -> float | None:
+        if span is None:
+            return None
+        return min(scenarios[name].analysis_window()[0] + span, scenarios[name].duration)
+
+    jobs = []
+    for name in scenarios:
+        if "Passive" in variants:
+            jobs += [Job("Passive", name, emc, stop(name)) for emc in (True, False)]
+        jobs += [Job(v, name, True, stop(name)) for v in CONTROLLED if v in variants]
+        if name == "const_20":
+            jobs += [Job(v, name, False, stop(name)) for v in CONTROLLED if v in variants]
     return jobs
+
+
+def scenario_objects(archive, names: list[str] | None = None) -> dict[str, object]:
+    """The vehicle scenarios of an SSP by name (``names``: those, plus the tables' scenarios)."""
+    from .errors import UserError
+    from .scenarios import list_scenarios, scenario_binding, vehicle_scenario
+
+    available = list_scenarios(archive)
+    wanted = available if names is None else [n for n in available if n in set(names) | set(TABLE_SCENARIOS)]
+    for n in names or ():
+        if n not in available:
+            raise UserError(f"{archive.path}: no scenario {n!r}; scenarios: {', '.join(available)}")
+    out = {}
+    for n in wanted:
+        s = vehicle_scenario({p.name: p.value for p in scenario_binding(archive, n).parameters})
+        if s is not None:
+            out[n] = s
+    missing = [n for n in TABLE_SCENARIOS if n not in out]
+    if missing:
+        raise UserError(f"{archive.path}: the paper study needs the scenarios {', '.join(missing)}")
+    return out
+
+
+def _simulated(job: Job, scenarios: dict) -> float:
+    return job.stop_time if job.stop_time is not None else scenarios[job.scenario].duration
 
 
 def paper_study(
@@ -93,10 +118,17 @@ def paper_study(
     quick: bool = False,
     workers: int = 2,
     log: Callable[[str], None] | None = None,
+    scenarios: list[str] | None = None,
+    span: float | None = None,
 ) -> dict:
-    """Run the study and write ``out``: ``uef/`` (characteristic), ``runs/<key>.parquet|.csv``,
-    ``tables.md``, ``tables.json``, ``findings.md`` and the figures. Returns the report."""
+    """Run the study and write ``out``: ``report.md`` (the page to open first), ``uef/``
+    (characteristic), ``runs/<key>.parquet|.csv``, ``tables.md``, ``tables.json``,
+    ``findings.md`` and the figures. ``quick``: each run stops :data:`QUICK_SPAN` s after its
+    RMS window opens (``span`` s if given); ``scenarios``: only these (and the tables'). Returns
+    the report."""
     from . import characteristic
+    from .progress import Progress
+    from .reportmd import write_outputs
     from .ssp import open_ssp, variants
 
     say = log or (lambda _m: None)
@@ -105,62 +137,44 @@ def paper_study(
     archive, _ = open_ssp(ssp)
     with archive:
         available = variants(archive)
+        scen = scenario_objects(archive, scenarios)
+    if quick and span is None:
+        span = QUICK_SPAN
     start = time.perf_counter()
     characteristic.run(out / "uef")
-    jobs = jobs_for(available, quick=quick)
+    jobs = jobs_for(available, scen, span=span)
     say(f"paper study: {len(jobs)} runs of {', '.join(available)} on {max(1, workers)} worker(s)")
+    # one bar for the whole study, in simulated milliseconds, advanced as runs finish
+    total_ms = round(1000 * sum(_simulated(j, scen) for j in jobs))
+    progress, done_ms = Progress("paper", unit="ms"), 0
     results: dict[str, dict] = {}
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [(job, pool.submit(_run_job, str(ssp), job)) for job in jobs]
-        for job, fut in futures:
-            res = fut.result()
-            results[job.key] = res
-            write_parquet(res["recording"], out / "runs" / f"{job.key}.parquet")
-            write_csv(res["recording"], out / "runs" / f"{job.key}.csv")
-            say(f"  {job.key}: {res['status']}, {res['steps']} steps in {res['wall_s']:.1f} s")
-    t1 = controller_table(results, "accel_0_5", PAPER_TABLE_1)
-    t2 = controller_table(results, "const_20", PAPER_TABLE_2)
-    emc_rows = emc_table(results, available)
-    facts = findings(results, t1, t2, emc_rows)
-    figures = [
-        figure_emc(
-            results, "const_20", out / "fig4_const_20_with_without_uef.png", "constant 20 m/s, passive"
-        ),
-        figure_emc(
-            results, "accel_0_5", out / "fig6_7_accel_0_5_with_without_uef.png", "0–5 m/s at 1 m/s², passive"
-        ),
-        figure_controllers(results, "accel_0_5", out / "fig15_accel_0_5_controllers.png", "0–5 m/s, EMC on"),
-        figure_controllers(
-            results, "const_20", out / "fig16_const_20_controllers.png", "constant 20 m/s, EMC on"
-        ),
-    ]
-    md = [
-        "# iwm-cosim: the paper's study",
-        "",
-        f"SSP `{ssp}`; {'quick run (3 s of const_20)' if quick else 'full runs'}; "
-        f"{time.perf_counter() - start:.0f} s wall.",
-        "",
-        markdown_controller_table(t2, "Table 2: constant 20 m/s (class B)"),
-        "",
-        markdown_controller_table(t1, "Table 1: uniform acceleration 0–5 m/s"),
-        "",
-        markdown_emc_table(emc_rows),
-    ]
-    (out / "tables.md").write_text("\n".join(md) + "\n")
-    (out / "findings.md").write_text("# Findings\n\n" + "\n".join(f"- {f}" for f in facts) + "\n")
-    report = {
-        "status": "ok" if all(r["status"] == "ok" for r in results.values()) else "failed",
-        "table_1": t1,
-        "table_2": t2,
-        "emc": emc_rows,
-        "findings": facts,
-        "runs": {
-            k: {kk: r[kk] for kk in ("status", "error", "metrics", "window", "wall_s", "steps")}
-            for k, r in results.items()
-        },
-        "figures": [str(p) for p in figures if p is not None],
-        "wall_s": time.perf_counter() - start,
-    }
-    write_json(out / "tables.json", report)
-    report["markdown"] = "\n".join(md)
+    try:
+        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
+            futures = {pool.submit(_run_job, str(ssp), job): job for job in jobs}
+            for fut in as_completed(futures):
+                job = futures[fut]
+                res = fut.result()
+                results[job.key] = res
+                write_parquet(res["recording"], out / "runs" / f"{job.key}.parquet")
+                write_csv(res["recording"], out / "runs" / f"{job.key}.csv")
+                if res["status"] != "ok":
+                    say(f"  {job.key}: {res['status']}: {res['error']}")
+                done_ms += round(1000 * _simulated(job, scen))
+                progress(done_ms, total_ms, done_ms / 1000)
+    finally:
+        progress.close()
+    results = {j.key: results[j.key] for j in jobs}  # the jobs' order, not the finishing order
+    wall = time.perf_counter() - start
+    report = write_outputs(
+        results,
+        out,
+        ssp=str(ssp),
+        scenarios=scen,
+        variants=available,
+        quick=span is not None,
+        span=span,
+        wall_s=wall,
+    )
+    report["status"] = "ok" if all(r["status"] == "ok" for r in results.values()) else "failed"
+    write_json(out / "tables.json", {k: v for k, v in report.items() if k != "markdown"})
     return report
