@@ -36,7 +36,7 @@ PANELS = {
     "vehicle.pitch": ("body pitch angle", "rad", 1.0),
     "vehicle.yaw_rate": ("yaw rate", "rad/s", 1.0),
     "vehicle.sideslip": ("sideslip angle", "rad", 1.0),
-    "vehicle.rcf": ("rollover critical factor", "1", 1.0),
+    "vehicle.rcf": ("rollover critical factor", "–", 1.0),
 }
 VERTICAL = (
     "vehicle.ecc_fl",

@@ -18,6 +18,7 @@ class Progress:
     def __init__(self, label: str, unit: str = "step"):
         self.label = label
         self.unit = unit
+        self.units = unit + "s" if unit == "step" else unit
         self.bar = None
         self.tty = sys.stderr.isatty()
         self.start = time.perf_counter()
@@ -34,7 +35,7 @@ class Progress:
         elif n >= 1000 and (100 * k >= self.next_line * n or time.perf_counter() - self.last >= self.EVERY_S):
             self.last = time.perf_counter()
             print(
-                f"{self.label}: {100 * k // n:3d} %  t={t:.4g} s  {k}/{n} {self.unit + 's' if self.unit == 'step' else self.unit}  "
+                f"{self.label}: {100 * k // n:3d} %  t={t:.4g} s  {k}/{n} {self.units}  "
                 f"{time.perf_counter() - self.start:.1f} s wall",
                 file=sys.stderr,
                 flush=True,

@@ -1,8 +1,8 @@
 """The paper study's tables: Tables 1 and 2 in the paper's layout (passive, PID, DMPC, and the
 reductions, the paper's own values beside ours), the same comparison for every other scenario
 (supplementary), and the EMC tables (with against without the electromechanical coupling: each
-variant at 20 m/s, passive in the fishhook with its lateral metrics), as rows and as markdown. The paper's published values here are
-for comparison only: nothing in them is an input to a simulation.
+variant at 20 m/s, passive in the fishhook with its lateral metrics), as rows and as markdown.
+The paper's published values here are for comparison only: nothing in them is an input to a simulation.
 """
 
 from __future__ import annotations
@@ -183,10 +183,9 @@ def markdown_supplementary_table(results: dict[str, dict], scenarios: list[str])
     ]
     for name in scenarios:
         rows = {r["key"]: r for r in controller_table(results, name)}
-        cells = [
-            f"{_fmt(rows[k].get('PID_decrease_pct'), '.1f')} / {_fmt(rows[k].get('DMPC_decrease_pct'), '.1f')} %"
-            for k in METRIC_KEYS
-        ]
+        pid = [_fmt(rows[k].get("PID_decrease_pct"), ".1f") for k in METRIC_KEYS]
+        dmpc = [_fmt(rows[k].get("DMPC_decrease_pct"), ".1f") for k in METRIC_KEYS]
+        cells = [f"{p} / {d} %" for p, d in zip(pid, dmpc, strict=True)]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", "Each cell: PID ↓ / DMPC ↓ (reduction of the RMS against passive; negative: worse)."]
     return "\n".join(lines)

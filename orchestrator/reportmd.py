@@ -172,10 +172,11 @@ def _deviations(results, facts) -> list[str]:
         inside = RESONANCE[0] <= t <= RESONANCE[1]
         out.append(
             f"- **When the 0–5 m/s resonance peaks.** Here the RE (front left, with UEF) peaks at {t:.2f} s, "
-            f"{'inside' if inside else 'outside'} the paper's {RESONANCE[0]:g}–{RESONANCE[1]:g} s (Figs. 6–7). "
+            f"{'inside' if inside else 'outside'} the paper's {RESONANCE[0]:g}–{RESONANCE[1]:g} s "
+            "(Figs. 6–7). "
             "The reason: the motor's force at twice the electrical frequency, 2·f_e ≈ 24.4·v Hz, crosses our "
             "≈69 Hz stator–rotor mode near 2.8 m/s, i.e. 2.8 s into the 1 m/s² ramp (docs/model.md); the "
-            "paper's mode must be lower, which its parameters do not let us reproduce."
+            "paper's peak at 1.5–2.5 s (1.5–2.5 m/s) would need a mode of ≈37–61 Hz."
         )
     out.append(
         "- **The paper's claims are checked as the paper states them.** Section 3.4 (the fishhook) says the "

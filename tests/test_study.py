@@ -6,7 +6,8 @@ import pandas as pd
 import pytest
 
 from orchestrator.metrics import METRIC_KEYS
-from orchestrator.study import PAPER_TABLE_1, Job, controller_table, emc_table, findings, jobs_for
+from orchestrator.report import PAPER_TABLE_1, controller_table, emc_table
+from orchestrator.study import Job, jobs_for
 
 
 def _result(scale: float, uef: float = 100.0) -> dict:
@@ -14,16 +15,19 @@ def _result(scale: float, uef: float = 100.0) -> dict:
         k: scale * v for k, v in zip(METRIC_KEYS, (0.6, 0.007, 400.0, 0.01, 0.0015, 1.7e-4), strict=True)
     }
     rec = pd.DataFrame({"uef_fl.force": [uef, -uef]}, index=[0.0, 1.0])
-    return {"status": "ok", "metrics": metrics, "recording": rec, "error": None}
+    return {"status": "ok", "metrics": metrics, "recording": rec, "error": None, "window": None}
 
 
 def test_jobs_cover_every_variant_with_and_without_emc():
-    jobs = jobs_for(["SystemStructure", "Passive", "Pid"], quick=True)
+    from fmus.models.scenario import PAPER_SCENARIOS
+
+    jobs = jobs_for(["SystemStructure", "Passive", "Pid"], PAPER_SCENARIOS)
     keys = {j.key for j in jobs}
     for v in ("SystemStructure", "Passive", "Pid"):
         assert {f"const_20_{v}_emc_on", f"const_20_{v}_emc_off", f"accel_0_5_{v}_emc_on"} <= keys
-    assert "accel_0_5_Passive_emc_off" in keys
-    assert all(j.stop_time == 3.0 for j in jobs if j.scenario == "const_20")
+    for name in PAPER_SCENARIOS:
+        assert {f"{name}_Passive_emc_off", f"{name}_Passive_emc_on", f"{name}_Pid_emc_on"} <= keys
+    assert len(keys) == len(jobs)
     assert Job("Passive", "const_20", False).key == "const_20_Passive_emc_off"
 
 
@@ -45,7 +49,7 @@ def test_controller_table_reports_decreases_against_passive_in_paper_units():
     assert re_["paper_DMPC_decrease_pct"] == pytest.approx(100 * (0.1542 - 0.1360) / 0.1542)
 
 
-def test_emc_table_and_findings_come_from_the_numbers():
+def test_emc_table_comes_from_the_numbers():
     results = {
         "const_20_Passive_emc_on": _result(1.5, uef=300.0),
         "const_20_Passive_emc_off": _result(1.0, uef=100.0),
@@ -55,5 +59,3 @@ def test_emc_table_and_findings_come_from_the_numbers():
     assert re_["change_pct"] == pytest.approx(50.0)
     uef = next(r for r in rows if r["metric"] == "UEF, front left")
     assert uef["change_pct"] == pytest.approx(200.0)
-    text = findings(results, [], [], rows)
-    assert any("raises the relative eccentricity RMS by 50 %" in t for t in text)
