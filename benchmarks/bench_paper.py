@@ -1,6 +1,6 @@
 """``make run`` (the paper study, ``iwm-cosim paper``) compiled against plain Python.
 
-``python -m benchmarks paper``. Wall time of the whole study (10 co-simulations, two workers) in
+``python -m benchmarks paper``. Wall time of the whole study (54 co-simulations, two workers) in
 a fresh process each, compiled first and then with ``IWM_COSIM_PURE=1``, and the largest relative
 difference between the two runs' tables (``tables.json``: every metric of every run). Takes a few
 minutes (the plain-Python study is the slow part).
@@ -66,7 +66,7 @@ def main() -> dict[str, float]:
         a = json.loads((tmp / "compiled" / "tables.json").read_text())
         b = json.loads((tmp / "plain" / "tables.json").read_text())
     rel, where = max_relative_difference(a, b)
-    print("the paper study (iwm-cosim paper: 10 co-simulations, 2 workers), wall time:")
+    print("the paper study (iwm-cosim paper: 54 co-simulations, 2 workers), wall time:")
     print(f"  compiled        {compiled:7.1f} s")
     print(f"  plain Python    {plain:7.1f} s   (x{plain / compiled:.2f})")
     print(f"  tables, compiled vs plain: largest relative difference {rel:.3g} {where}")

@@ -231,13 +231,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "paper",
         help="the paper's study: tables, figures, findings",
-        description="Run the paper's study from the SSP: the UEF characteristic; constant 20 m/s "
-        "with every variant, EMC on and off (Fig. 4, Table 2); the 0-5 m/s acceleration "
-        "(Figs. 6-7, 15, Table 1). Writes tables, figures, findings and every recording.",
+        description="Run the paper's study from the SSP: the UEF characteristic; every scenario "
+        "(constant 5-20 m/s, the acceleration and deceleration phases, the fishhook) passive with "
+        "and without EMC, PID and DMPC with EMC (Figs. 4-12, 15-16, Tables 1-2 and a supplementary "
+        "table). Writes report.md (every table, figure and finding), tables, findings and every "
+        "recording.",
     )
     ssp_arg(p)
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (default results)")
-    p.add_argument("--quick", action="store_true", help="3 s of const_20 instead of 10 s")
+    p.add_argument("--quick", action="store_true", help="stop each run 1 s after its RMS window opens")
     p.add_argument("--workers", type=int, default=2, metavar="N", help="parallel runs (default 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_paper)

@@ -146,21 +146,25 @@ def _panels(path: Path, title: str, signals, series) -> Path:
 
     fig = figure(figsize=(9, 1.7 * len(signals) + 0.7))
     axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)
+    window = series[0][2]
     for ax, col in zip(axes[:, 0], signals, strict=True):
         name, unit, factor = PANELS[col]
+        if window is not None and window[0] > series[0][1].index[0]:
+            ax.axvspan(series[0][1].index[0], window[0], color="0.92", lw=0)
         notes = []
-        for (label, df, window), (color, ls, _m) in zip(series, STYLES, strict=False):
+        for (label, df, win), (color, ls, _m) in zip(series, STYLES, strict=False):
             if col in df.columns:
                 lw = 0.8 if ls == "-" else 1.1
                 ax.plot(df.index, df[col] * factor, color=color, ls=ls, lw=lw, label=label)
-                notes.append(f"{label} {signal_rms(df, col, window) * factor:.4g}")
+                notes.append(f"{label} {signal_rms(df, col, win) * factor:.4g}")
         ax.set_ylabel(f"[{unit}]")
         where = " (front left)" if col.endswith("_fl") or col.startswith("uef_fl") else ""
         ax.set_title(f"{name}{where}    RMS: {', '.join(notes)} {unit}", fontsize=8.5, loc="left")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, ncol=len(series), loc="upper right")
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(title, fontsize=10)
+    shaded = window is not None and window[0] > series[0][1].index[0]
+    fig.suptitle(title + ("  (grey: before the RMS window)" if shaded else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     return path

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from .metrics import METRIC_KEYS, percent_change
-from .report import DISPLAY, run_values
+from .report import run_values
 
 __all__ = ["MUCH", "LITTLE", "PAPER_MIN_REDUCTION", "RESONANCE", "findings", "markdown_findings", "verdict"]
 
@@ -26,7 +26,16 @@ PAPER_MIN_REDUCTION = {
 CONST = ("const_5", "const_10", "const_15", "const_20")
 ACCEL = ("accel_0_5", "accel_5_10", "accel_10_15", "accel_15_20")
 DECEL = ("decel_20_15", "decel_15_10", "decel_10_5", "decel_5_0")
-SHORT = {**{k: v[0] for k, v in DISPLAY.items()}, "uef_rms": "UEF"}
+# the evidence's short names (the report's opening note spells them out)
+SHORT = {
+    "bva_rms": "BVA",
+    "sd_rms": "SD",
+    "tdl_rms": "TDL",
+    "roll_rms": "roll",
+    "pitch_rms": "pitch",
+    "re_rms": "RE",
+}
+SHORT["uef_rms"] = "UEF"
 
 
 def verdict(parts: list[bool]) -> str:
@@ -47,7 +56,14 @@ def _pct(changes: dict, keys) -> str:
 
 
 def _row(section, claim, rule, parts, evidence) -> dict:
-    return {"section": section, "claim": claim, "rule": rule, "verdict": verdict(parts), "evidence": evidence}
+    met = f" [{sum(parts)} of {len(parts)} parts of the rule met]"
+    return {
+        "section": section,
+        "claim": claim,
+        "rule": rule,
+        "verdict": verdict(parts),
+        "evidence": evidence + met,
+    }
 
 
 def _missing(section, claim, rule, what) -> dict:
@@ -155,7 +171,7 @@ def _dmpc_beats(tables):
         d, p = r["DMPC_decrease_pct"], r.get("PID_decrease_pct")
         parts += [d > 0, p is not None and d > p]
         ev.append(
-            f"{name} {SHORT[r['key']]} {d:.1f} vs {p:.1f} %"
+            f"{name} {SHORT[r['key']]} {d:.2f} vs {p:.2f} %"
             if p is not None
             else f"{name} {r['key']} {d:.1f} %"
         )

@@ -125,7 +125,10 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
         "*With UEF* = EMC on: the motor's unbalanced electromagnetic force (UEF) acts on the wheel and "
         "the eccentricity it causes feeds back into it. *Without UEF* = EMC off: the same system with "
         "the UEF fed back as zero. Controllers: passive suspension, PID, DMPC (the paper's). Road: "
-        "ISO 8608 class B. All values are RMS over each scenario's window (`iwm-cosim scenarios`).",
+        "ISO 8608 class B. All values are RMS over each scenario's window (`iwm-cosim scenarios`); "
+        "BVA body vertical acceleration, SD suspension deflection, TDL tyre dynamic load, RE relative "
+        "(stator–rotor) eccentricity, RCF rollover critical factor; SD, TDL and RE pool the four "
+        "corners in the tables, the figures' traces are the front left corner's.",
         "",
         "## Findings",
         "",
