@@ -4,8 +4,9 @@ with and without UEF) and 15–16 (passive, PID and DMPC).
 
 *With UEF* is EMC on (the motor's unbalanced electromagnetic force acts on the wheel), *without
 UEF* EMC off (it is fed back as zero). Curves that coincide stay distinguishable: each series has
-its own colour, line style and, in the RMS figures, marker, and each panel's title gives every
-series' RMS over the metrics' window.
+its own colour, line style and, in the RMS figures, marker; each panel's title gives every
+series' RMS over the metrics' window; the with/without UEF figures add a column of the
+difference.
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ def figure_emc(results: dict, scenario: str, path: Path, title: str, signals=VER
     runs = [(label, results.get(f"{scenario}_Passive_emc_{s}")) for s, label in EMC_LABELS]
     if not all(r and r["status"] == "ok" for _, r in runs):
         return None
-    return _panels(path, title, signals, [(label, r["recording"], r.get("window")) for label, r in runs])
+    series = [(label, r["recording"], r.get("window")) for label, r in runs]
+    return _panels(path, title, signals, series, diff=True)
 
 
 def figure_controllers(results: dict, scenario: str, path: Path, title: str) -> Path | None:
@@ -141,16 +143,27 @@ def figure_rms(results: dict, names: list[str], labels: list[str], xlabel: str, 
     return path
 
 
-def _panels(path: Path, title: str, signals, series) -> Path:
+def _panels(path: Path, title: str, signals, series, diff: bool = False) -> Path:
+    """Stacked traces of ``signals`` for each ``(label, recording, window)`` of ``series``;
+    ``diff``: a right-hand column with the first series minus the second (same unit), so that
+    a change hidden where the curves coincide shows."""
     from .plots import figure
 
-    fig = figure(figsize=(9, 1.7 * len(signals) + 0.7))
-    axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)
+    diff = diff and len(series) == 2
+    fig = figure(figsize=(13 if diff else 9, 1.7 * len(signals) + 0.7))
+    axes = fig.subplots(
+        len(signals), 2 if diff else 1, sharex=True, squeeze=False, width_ratios=[2.6, 1] if diff else None
+    )
     window = series[0][2]
-    for ax, col in zip(axes[:, 0], signals, strict=True):
+    t0 = series[0][1].index[0]
+    shaded = window is not None and window[0] > t0
+    for row, col in zip(axes, signals, strict=True):
+        ax = row[0]
         name, unit, factor = PANELS[col]
-        if window is not None and window[0] > series[0][1].index[0]:
-            ax.axvspan(series[0][1].index[0], window[0], color="0.92", lw=0)
+        for a in row:
+            if shaded:
+                a.axvspan(t0, window[0], color="0.92", lw=0)
+            a.grid(alpha=0.3)
         notes = []
         for (label, df, win), (color, ls, _m) in zip(series, STYLES, strict=False):
             if col in df.columns:
@@ -160,10 +173,16 @@ def _panels(path: Path, title: str, signals, series) -> Path:
         ax.set_ylabel(f"[{unit}]")
         where = " (front left)" if col.endswith("_fl") or col.startswith("uef_fl") else ""
         ax.set_title(f"{name}{where}    RMS: {', '.join(notes)} {unit}", fontsize=8.5, loc="left")
-        ax.grid(alpha=0.3)
+        if diff:
+            (la, a, _), (lb, b, _) = series
+            if col in a.columns and col in b.columns:
+                d = (a[col] - b[col].reindex(a.index)) * factor
+                row[1].plot(d.index, d, color="k", lw=0.7)
+            row[1].set_ylabel(f"[{unit}]")
+            row[1].set_title(f"{la} − {lb}", fontsize=8.5, loc="left")
     axes[0, 0].legend(fontsize=8, ncol=len(series), loc="upper right")
-    axes[-1, 0].set_xlabel("time [s]")
-    shaded = window is not None and window[0] > series[0][1].index[0]
+    for a in axes[-1]:
+        a.set_xlabel("time [s]")
     fig.suptitle(title + ("  (grey: before the RMS window)" if shaded else ""), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
