@@ -39,7 +39,7 @@ def test_a_reduced_quick_study_writes_every_table_figure_and_finding(tmp_path):
     assert len(rows) == len(report["findings"]) == 8
     assert {f["verdict"] for f in report["findings"]} <= VERDICTS
     for f, line in zip(report["findings"], rows, strict=True):
-        assert f"**{f['verdict']}**" in line and re.search(r"\d+\.\d %", line)
+        assert f"**{f['verdict']}**" in line and re.search(r"\d\.\d+ (%|mm)", line)
     # the supplementary table covers the scenarios outside Tables 1-2
     assert re.search(r"\| const_5 \|.* / .*%", md) and "| decel_5_0 |" in md and "| fishhook_20 |" in md
     assert "Where our model and the paper disagree" in md and "RE (front left, with UEF) peaks at" in md
