@@ -110,7 +110,12 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
         ),
         markdown_supplementary_table(results, others),
     ]
-    mode = f"quick study (each run stops {span:g} s after its RMS window opens)" if quick else "full runs"
+    mode = (
+        f"quick study (each run stops {span:g} s after its RMS window opens: its numbers and verdicts "
+        "rest on those short windows, not the scenarios' — run without --quick for the study)"
+        if quick
+        else "full runs"
+    )
     head = f"SSP `{ssp}`; {mode}; {len(results)} runs, {wall_s:.0f} s wall."
     (out / "tables.md").write_text(
         "# iwm-cosim: the paper's study\n\n" + head + "\n\n" + "\n\n".join(tables) + "\n"

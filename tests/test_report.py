@@ -147,3 +147,13 @@ def test_quick_jobs_stop_just_past_each_window_start():
         f"const_20_{v}_emc_off" for v in ("Passive", "Pid", "SystemStructure")
     }
     assert all(j.stop_time is None for j in jobs_for(["Passive"], PAPER_SCENARIOS))
+
+
+def test_the_study_progress_counts_in_its_unit(capsys):
+    from orchestrator.progress import Progress
+
+    p = Progress("paper", unit="ms")
+    p(1000, 4000, 1.0)  # a quarter of the study's simulated milliseconds
+    p.close()
+    err = capsys.readouterr().err
+    assert "paper:  25 %" in err and "1000/4000 ms" in err
