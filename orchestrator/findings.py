@@ -90,6 +90,19 @@ def _constant(results):
     return _row("3.1", claim, rule, [a, b], ev)
 
 
+def _tyre_load(results):
+    claim = "At constant speed the tyre dynamic load with EMC is slightly lower than without (Fig. 5)."
+    rule = f"TDL RMS changes with EMC by between −{LITTLE:g} % and 0 % at every speed."
+    ch = {n: _change(results, n)[0] for n in CONST}
+    ch = {n: c for n, c in ch.items() if c}
+    if not ch:
+        return _missing("3.1", claim, rule, ", ".join(CONST))
+    parts = [-LITTLE <= c["tdl_rms"] < 0 for c in ch.values()]
+    return _row(
+        "3.1", claim, rule, parts, "; ".join(f"{n}: TDL {c['tdl_rms']:+.1f} %" for n, c in ch.items())
+    )
+
+
 def _growth(results):
     claim = "RE and the UEF grow with speed (EMC on)."
     rule = "RE and UEF RMS (passive, with UEF) rise from each speed to the next, 5 → 20 m/s."
@@ -206,6 +219,7 @@ def findings(results: dict[str, dict], t1: list[dict], t2: list[dict]) -> list[d
     not hold; ``not run`` where the study has no runs for it) and ``evidence`` (the numbers)."""
     return [
         _constant(results),
+        _tyre_load(results),
         _growth(results),
         _phases(
             results,

@@ -56,8 +56,8 @@ DISPLAY = {
 DISPLAY_LATERAL = {
     "yaw_rate_rms": ("Yaw rate", "rad/s", 1.0),
     "sideslip_rms": ("Sideslip angle", "rad", 1.0),
-    "rcf_rms": ("Rollover critical factor", "1", 1.0),
-    "rcf_max": ("Rollover critical factor, max", "1", 1.0),
+    "rcf_rms": ("Rollover critical factor", "–", 1.0),
+    "rcf_max": ("Rollover critical factor, max", "–", 1.0),
 }
 #: the scenarios of the paper's Tables 1 and 2
 TABLE_SCENARIOS_NAMES = ("accel_0_5", "const_20")

@@ -91,7 +91,13 @@ def scenario_objects(archive, names: list[str] | None = None) -> dict[str, objec
     from .errors import UserError
     from .scenarios import list_scenarios, scenario_binding, vehicle_scenario
 
-    available = list_scenarios(archive)
+    try:  # the paper's order where the names are the paper's
+        from fmus.models.scenario import PAPER_SCENARIOS
+
+        order = {n: i for i, n in enumerate(PAPER_SCENARIOS)}
+    except ImportError:
+        order = {}
+    available = sorted(list_scenarios(archive), key=lambda n: (order.get(n, len(order)), n))
     wanted = available if names is None else [n for n in available if n in set(names) | set(TABLE_SCENARIOS)]
     for n in names or ():
         if n not in available:

@@ -36,7 +36,7 @@ def test_a_reduced_quick_study_writes_every_table_figure_and_finding(tmp_path):
         assert (tmp_path / name).stat().st_size > 10_000  # a PNG with content
     # the findings table: one row per claim, each with a verdict and its numbers
     rows = [line for line in md.splitlines() if re.match(r"\| \d+ \|", line)]
-    assert len(rows) == len(report["findings"]) == 8
+    assert len(rows) == len(report["findings"]) == 9
     assert {f["verdict"] for f in report["findings"]} <= VERDICTS
     for f, line in zip(report["findings"], rows, strict=True):
         assert f"**{f['verdict']}**" in line and re.search(r"\d\.\d+ (%|mm)", line)
@@ -45,7 +45,7 @@ def test_a_reduced_quick_study_writes_every_table_figure_and_finding(tmp_path):
     assert "Where our model and the paper disagree" in md and "RE (front left, with UEF) peaks at" in md
     saved = json.loads((tmp_path / "tables.json").read_text())
     assert len(saved["runs"]) == 22 and len(list((tmp_path / "runs").glob("*.parquet"))) == 22
-    assert (tmp_path / "findings.md").read_text().count("**") == 2 * 8
+    assert (tmp_path / "findings.md").read_text().count("**") == 2 * 9
 
 
 # -- synthetic results: the findings' verdicts follow the numbers -------------------------------
@@ -73,7 +73,7 @@ def _study(**alter) -> dict:
     speeds = {n: i + 1 for i, n in enumerate(CONST)}
     for n, k in speeds.items():
         res[f"{n}_Passive_emc_off"] = _run({"re_rms": k}, uef=100.0 * k)
-        res[f"{n}_Passive_emc_on"] = _run({"re_rms": 2 * k, "bva_rms": 1.01}, uef=250.0 * k)
+        res[f"{n}_Passive_emc_on"] = _run({"re_rms": 2 * k, "bva_rms": 1.01, "tdl_rms": 0.98}, uef=250.0 * k)
     for names, worst in ((("accel_0_5", "accel_5_10"), "accel_0_5"), (DECEL, "decel_5_0")):
         for n in names:
             rise = 2.0 if n == worst else 1.3
@@ -86,25 +86,33 @@ def _study(**alter) -> dict:
 
 
 def _verdicts(res, t1=(), t2=()) -> list[str]:
-    return [f["verdict"] for f in findings(res, list(t1), list(t2))[:5]]
+    return [f["verdict"] for f in findings(res, list(t1), list(t2))[:6]]
 
 
 def test_the_paper_as_described_holds_and_each_verdict_flips_with_its_data():
-    assert _verdicts(_study()) == ["holds"] * 5
+    assert _verdicts(_study()) == ["holds"] * 6
     # 3.1: the EMC also moves body acceleration by 10 % at 20 m/s -> only the RE/UEF half holds
-    v = _verdicts(_study(const_20_Passive_emc_on=_run({"re_rms": 8, "bva_rms": 1.1}, uef=1000.0)))
-    assert v[0] == "partly" and v[1] == "holds"
+    on = _run({"re_rms": 8, "bva_rms": 1.1, "tdl_rms": 0.98}, uef=1000.0)
+    v = _verdicts(_study(const_20_Passive_emc_on=on))
+    assert v[0] == "partly" and v[2] == "holds"
+    # 3.1: the tyre load rises with the EMC at 5 m/s -> slightly lower at the other speeds only
+    v = _verdicts(
+        _study(const_5_Passive_emc_on=_run({"re_rms": 2, "bva_rms": 1.01, "tdl_rms": 1.02}, uef=250.0))
+    )
+    assert v[1] == "partly" and v[0] == "holds"
     # 3.1: RE and UEF fall from 15 to 20 m/s -> they do not grow with speed
-    v = _verdicts(_study(const_20_Passive_emc_on=_run({"re_rms": 4, "bva_rms": 1.01}, uef=500.0)))
-    assert v[1] == "does not hold"
+    v = _verdicts(
+        _study(const_20_Passive_emc_on=_run({"re_rms": 4, "bva_rms": 1.01, "tdl_rms": 0.98}, uef=500.0))
+    )
+    assert v[2] == "does not hold"
     # 3.2: the resonance peaks at 2.8 s, outside 1.5-2.5 s -> partly
     v = _verdicts(_study(accel_0_5_Passive_emc_on=_run({"re_rms": 2.0, "bva_rms": 2.0}, peak_t=2.8)))
-    assert v[2] == "partly"
+    assert v[3] == "partly"
     # 3.3: the EMC changes nothing in 5-0 m/s -> neither rise nor worst there
-    assert _verdicts(_study(decel_5_0_Passive_emc_on=_run()))[3] == "does not hold"
+    assert _verdicts(_study(decel_5_0_Passive_emc_on=_run()))[4] == "does not hold"
     # 3.4: the lateral metrics rise 20 % with the EMC -> partly
     v = _verdicts(_study(fishhook_20_Passive_emc_on=_run({"bva_rms": 1.02}, lateral=1.2)))
-    assert v[4] == "partly"
+    assert v[5] == "partly"
 
 
 def _tables(dmpc: float, pid: float):
@@ -126,7 +134,7 @@ def _tables(dmpc: float, pid: float):
 )
 def test_the_controller_findings_follow_the_tables(dmpc, pid, expected):
     t1, t2 = _tables(dmpc, pid)
-    got = [f["verdict"] for f in findings({}, t1, t2)[5:]]
+    got = [f["verdict"] for f in findings({}, t1, t2)[6:]]
     assert got == expected
 
 
@@ -157,3 +165,11 @@ def test_the_study_progress_counts_in_its_unit(capsys):
     p.close()
     err = capsys.readouterr().err
     assert "paper:  25 %" in err and "1000/4000 ms" in err
+
+
+def test_an_unknown_scenario_is_named_before_anything_runs(tmp_path):
+    from orchestrator.errors import UserError
+
+    with pytest.raises(UserError, match=r"no scenario 'const_99'; scenarios: const_5, const_10"):
+        paper_study(SSP_DIR / "IwmEv.ssp", tmp_path, scenarios=["const_99"])
+    assert not (tmp_path / "uef").exists()
