@@ -172,6 +172,11 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
     }
 
 
+def results_change(on: dict, off: dict, key: str) -> float:
+    """% change of metric ``key`` from run ``off`` to run ``on``."""
+    return 100 * (on["metrics"][key] - off["metrics"][key]) / off["metrics"][key]
+
+
 def _deviations(results, facts) -> list[str]:
     out = []
     r = results.get("accel_0_5_Passive_emc_on")
@@ -185,6 +190,19 @@ def _deviations(results, facts) -> list[str]:
             "The reason: the motor's force at twice the electrical frequency, 2·f_e ≈ 24.4·v Hz, crosses our "
             "≈69 Hz stator–rotor mode near 2.8 m/s, i.e. 2.8 s into the 1 m/s² ramp (docs/model.md); the "
             "paper's peak at 1.5–2.5 s (1.5–2.5 m/s) would need a mode of ≈37–61 Hz."
+        )
+    off = results.get("accel_0_5_Passive_emc_off")
+    if t is not None and off and off["status"] == "ok" and "vehicle.az" in off["recording"].columns:
+        near = [x["recording"]["vehicle.az"].abs() for x in (r, off)]
+        near = [float(a[(a.index >= t - 0.3) & (a.index <= t + 0.3)].max()) for a in near]
+        peak = [float(x["recording"]["vehicle.az"].abs().max()) for x in (r, off)]
+        change = results_change(r, off, "bva_rms")
+        out.append(
+            "- **How much the 0–5 m/s body acceleration deteriorates.** The paper: its amplitude more than "
+            f"doubles at the resonance. Here, within 0.3 s of the RE peak, the peak |BVA| goes "
+            f"{near[1]:.3g} → {near[0]:.3g} m/s² (×{near[0] / near[1]:.1f}) with UEF; over the whole run "
+            f"{peak[1]:.3g} → {peak[0]:.3g} m/s² and the RMS by {change:+.1f} %, as the resonance is short "
+            "(finding 4 judges the RMS)."
         )
     out.append(
         "- **The paper's claims are checked as the paper states them.** Section 3.4 (the fishhook) says the "

@@ -43,6 +43,7 @@ def test_a_reduced_quick_study_writes_every_table_figure_and_finding(tmp_path):
     # the supplementary table covers the scenarios outside Tables 1-2
     assert re.search(r"\| const_5 \|.* / .*%", md) and "| decel_5_0 |" in md and "| fishhook_20 |" in md
     assert "Where our model and the paper disagree" in md and "RE (front left, with UEF) peaks at" in md
+    assert "How much the 0–5 m/s body acceleration deteriorates" in md
     saved = json.loads((tmp_path / "tables.json").read_text())
     assert len(saved["runs"]) == 22 and len(list((tmp_path / "runs").glob("*.parquet"))) == 22
     assert (tmp_path / "findings.md").read_text().count("**") == 2 * 9
