@@ -32,6 +32,8 @@ from fmus.models.dmpc import DmpcParams, vehicle_controller
 from fmus.models.pid import PidController
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import PAPER_SCENARIOS
+from orchestrator.findings import PAPER_MIN_REDUCTION
+from orchestrator.report import PAPER_TABLE_1, PAPER_TABLE_2
 
 __all__ = ["KEYS", "TARGETS", "main", "reductions", "run_table"]
 
@@ -45,29 +47,14 @@ LABELS = {
     "re_rms": "Relative eccentricity (mm)",
 }
 SCALE = {"sd_rms": 100.0, "re_rms": 1000.0}  # to the paper's units
-# Minimum reductions against passive (%); TDL: no worse than +10 %.
+# Minimum reductions against passive (%): the paper's DMPC reductions (orchestrator.findings);
+# TDL: no worse than +10 %.
 TARGETS = {
-    "const_20": dict(bva_rms=11.1, sd_rms=23.3, tdl_rms=-10.0, roll_rms=35.2, pitch_rms=27.8, re_rms=5.0),
-    "accel_0_5": dict(bva_rms=14.2, sd_rms=20.0, tdl_rms=-10.0, roll_rms=33.3, pitch_rms=22.2, re_rms=11.8),
+    scen: {k: -10.0 if k == "tdl_rms" else targets[k] for k in KEYS}
+    for scen, targets in PAPER_MIN_REDUCTION.items()
 }
-PAPER = {  # the paper's values (Tables 2 and 1): passive, PID, DMPC
-    "const_20": dict(
-        bva_rms=(0.6202, 0.5719, 0.5513),
-        sd_rms=(0.7319, 0.6039, 0.5614),
-        tdl_rms=(392.9, 390.5, 382.7),
-        roll_rms=(0.0054, 0.0038, 0.0035),
-        pitch_rms=(0.0018, 0.0015, 0.0013),
-        re_rms=(0.1785, 0.1750, 0.1695),
-    ),
-    "accel_0_5": dict(
-        bva_rms=(0.2036, 0.1927, 0.1748),
-        sd_rms=(0.2958, 0.2526, 0.2366),
-        tdl_rms=(139.5, 132.2, 148.4),
-        roll_rms=(0.0027, 0.0022, 0.0018),
-        pitch_rms=(0.0027, 0.0023, 0.0021),
-        re_rms=(0.1542, 0.1566, 0.1360),
-    ),
-}
+# the paper's values (Tables 2 and 1): passive, PID, DMPC
+PAPER = {"const_20": PAPER_TABLE_2, "accel_0_5": PAPER_TABLE_1}
 
 
 def reductions(metrics: dict, passive: dict) -> dict[str, float]:

@@ -57,9 +57,10 @@ PID_SEARCH = tuple(
     if (g, mode) != ("kd", "pitch")
 )
 SPAN = 4.0  # the global design covers default / SPAN … default * SPAN
-PID_TARGET = {  # the paper's PID reductions, Table 2 (%)
-    k: 100.0 * (1.0 - pid / passive) for k, (passive, pid, _) in PAPER["const_20"].items()
-}
+#: the paper's PID reductions, Table 2 (%)
+PID_TARGET = reductions(
+    {k: v[1] for k, v in PAPER["const_20"].items()}, {k: v[0] for k, v in PAPER["const_20"].items()}
+)
 
 
 def pid_default(name: str) -> float:

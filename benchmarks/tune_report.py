@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .study_controllers import KEYS, LABELS, PAPER, TARGETS
+from .study_controllers import KEYS, LABELS, PAPER, TARGETS, reductions
 
 __all__ = ["write_report", "worst_misses"]
 
@@ -17,7 +17,8 @@ SCENARIO_TITLE = {
 
 
 def _paper_reductions(scenario: str, column: int) -> dict[str, float]:
-    return {k: 100.0 * (1.0 - v[column] / v[0]) for k, v in PAPER[scenario].items()}
+    table = PAPER[scenario]
+    return reductions({k: v[column] for k, v in table.items()}, {k: v[0] for k, v in table.items()})
 
 
 def worst_misses(red: dict[str, dict[str, float]]) -> list[tuple[str, str, float]]:
@@ -44,7 +45,7 @@ def _table(seed_rows: dict, scenario: str) -> list[str]:
         lines.append(
             f"| {LABELS[k]} | {' / '.join(f'{p * scale:.4g}' for p in passive)} | "
             f"{' / '.join(f'{v:+.1f}' for v in pid)} % | {' / '.join(f'{v:+.1f}' for v in dmpc)} % | "
-            f"{'≥' if k != 'tdl_rms' else '≥'} {target:+.1f} % | {PAPER[scenario][k][0] * 1:.4g} | "
+            f"≥ {target:+.1f} % | {PAPER[scenario][k][0]:.4g} | "
             f"{paper_pid[k]:+.1f} % |"
         )
     return lines
@@ -80,17 +81,17 @@ def write_report(report: dict, out: Path) -> None:
         "",
     ]
     (out / "tuning.md").write_text("\n".join(lines))
-    plot_pareto(report, out / "pareto.png", misses)
+    plot_pareto(report, seeds[1]["dmpc_red"], out / "pareto.png", misses)
 
 
-def plot_pareto(report: dict, path: Path, misses) -> None:
+def plot_pareto(report: dict, tuned: dict, path: Path, misses) -> None:
     """The centralised MPC's reductions on the two most-missed metrics (per scenario), every
-    design point, the non-dominated ones joined, the tuned DMPC and the paper's target."""
+    design point, the non-dominated ones joined, the tuned DMPC (``tuned``: its reductions per
+    scenario) and the paper's target."""
     from orchestrator.plots import figure
 
     from .tune_dmpc import pareto_mask
 
-    seed1 = report["seeds"][1] if 1 in report["seeds"] else report["seeds"]["1"]
     pairs = []
     for scen in TARGETS:
         missed = [k for s, k, _ in misses if s == scen]
@@ -108,7 +109,7 @@ def plot_pareto(report: dict, path: Path, misses) -> None:
         ax.scatter(pts[:, 0], pts[:, 1], s=14, color="0.6", label="centralised MPC, design points")
         f = pts[front][np.argsort(pts[front][:, 0])]
         ax.plot(f[:, 0], f[:, 1], "o-", color="C0", label="its Pareto front (these two metrics)")
-        d = seed1["dmpc_red"][scen]
+        d = tuned[scen]
         ax.plot(d[kx], d[ky], "s", color="C2", ms=9, label="tuned DMPC")
         ax.plot(TARGETS[scen][kx], TARGETS[scen][ky], "*", color="C3", ms=15, label="paper's DMPC")
         ax.axvline(TARGETS[scen][kx], color="C3", lw=0.8, ls=":")

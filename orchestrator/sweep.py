@@ -191,7 +191,7 @@ def run_point(spec: SweepSpec, point: dict) -> dict:
         r = run(
             spec.ssp,
             variant=spec.variant,
-            scenario=point.get("scenario", spec.scenarios[0]),
+            scenario=point["scenario"],
             overrides=overrides,
             stop_time=spec.stop_time,
             step_size=spec.step,
@@ -244,7 +244,7 @@ def row(point: dict, result: dict | None) -> dict:
     out = {
         **point["values"],
         "emc": point["emc"],
-        "scenario": point.get("scenario") or "",
+        "scenario": point["scenario"] or "",
         "status": res["status"],
     }
     out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})

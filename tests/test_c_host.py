@@ -51,7 +51,10 @@ def run_host(host: Path, args: list[str], env: dict) -> subprocess.CompletedProc
     )
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the shipped C host is for Linux")
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux"),
+    reason="the C host dlopens binaries/linux64/*.so; on other systems the FMUs' binaries are another format",
+)
 def test_a_c_host_needs_libpython_preloaded(host, vehicle):
     _, args = vehicle
     bare = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH")}

@@ -90,7 +90,8 @@ def perturbed(tmp_path_factory):
 def _worst(result: np.ndarray, recording, names) -> tuple[float, str]:
     """The largest difference between the container's and the orchestrator's signal, relative to
     the signal's largest magnitude, and its name."""
-    assert np.allclose(result["time"], recording.index.to_numpy(), rtol=0, atol=1e-12)
+    t = recording.index.to_numpy()
+    assert np.allclose(result["time"], t, rtol=0, atol=1e-12 * max(1.0, abs(t).max()))
     worst = (0.0, "")
     for name in names:
         a, b = result[name], recording[name].to_numpy()

@@ -298,16 +298,17 @@ def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishe
 
 def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_path):
     import orchestrator.runs
-    from orchestrator.sweep import read_spec, row, run_point
+    from orchestrator.sweep import points, read_spec, row, run_point
 
     def boom(*args, **kwargs):
         raise RuntimeError("boom\nsecond line")
 
     monkeypatch.setattr(orchestrator.runs, "run", boom)
     spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'))
-    result = run_point(spec, {"emc": True, "values": {"g.gain": 1.0}})
+    (point,) = points(spec)
+    result = run_point(spec, point)
     assert result == {"status": "failed", "error": "RuntimeError: boom; second line", "metrics": {}}
-    assert row({"emc": True, "values": {"g.gain": 1.0}}, result)["error"] == "RuntimeError: boom; second line"
+    assert row(point, result)["error"] == "RuntimeError: boom; second line"
 
 
 @pytest.mark.parametrize(

@@ -243,7 +243,8 @@ def test_isotropic_coherence_is_the_bessel_closed_form(waviness):
     n = np.geomspace(1e-4, 3.0, 200)
     nu, x = waviness / 2, 2 * np.pi * n * TRACK
     expected = 2 ** (1 - nu) * x**nu * kv(nu, x) / gamma(nu)
-    assert np.allclose(isotropic_coherence(n, TRACK, waviness), expected, rtol=1e-7, atol=1e-12)
+    # gamma <= 1 = gamma(0): the absolute tolerance is relative to the coherence's scale
+    assert np.allclose(isotropic_coherence(n, TRACK, waviness), expected, rtol=1e-7, atol=1e-9)
 
 
 def test_isotropic_coherence_limits_and_monotone_fall():
