@@ -111,9 +111,11 @@ class Tuner:
         seed: int | None = 1,
         fixed=(),
         scenarios=SCENARIOS,
+        failures: str = "raise",
     ) -> list[dict]:
         """Every point of ``design`` in each of ``scenarios`` on road ``seed`` (None: the design
-        sets it) → per point ``{scenario: metrics}``."""
+        sets it) → per point ``{scenario: metrics}``; a failed run raises, or with
+        ``failures="skip"`` leaves its scenario out of the point's dict (its error is printed)."""
         from orchestrator.sweep import read_spec, sweep
 
         folder = self.out / name
@@ -144,6 +146,12 @@ class Tuner:
         self.batches.append({"name": name, "runs": n, "wall_s": round(time.perf_counter() - t0, 1)})
         out = [{} for _ in design]
         for i, r in enumerate(rows):
+            if r["status"] != "ok" and failures == "skip":
+                print(
+                    f"  {name}: run {i} ({r.get('scenario')}) {r['status']}: {r.get('error')}",
+                    file=sys.stderr,
+                )
+                continue
             if r["status"] != "ok":
                 raise RuntimeError(f"{name}: run {i} ({r.get('scenario')}) {r['status']}: {r.get('error')}")
             out[i % len(design)][r["scenario"]] = {k: float(r[k]) for k in KEYS}

@@ -4,6 +4,8 @@ test_cli and test_cluster)."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -106,3 +108,82 @@ def test_the_report_tables_and_figure(tmp_path):
     assert text.count("| Body acceleration (m/s²) |") == 2 and "shortfall 12.0" in text
     assert (tmp_path / "pareto.png").stat().st_size > 10_000
     assert len(worst_misses(red)) == 12 and worst_misses(reductions_meeting(0.0)) == []
+
+
+# -- the centralised MPC's reach (benchmarks/reach_mpc.py) ---------------------------------------
+
+
+def test_reach_cube_maps_to_the_documented_ranges_and_the_centre_to_the_defaults():
+    from benchmarks import reach_mpc as rm
+    from benchmarks.study_cosim_controllers import default_value
+
+    centre = rm.decode(rm.encode_defaults())
+    for name in rm.DIMENSIONS:
+        assert centre[f"controller.{name}"] == pytest.approx(default_value(name), rel=1e-12)
+    lo, hi = rm.decode(np.zeros(len(rm.DIMENSIONS))), rm.decode(np.ones(len(rm.DIMENSIONS)))
+    for name in rm.REFS:
+        k = f"controller.{name}"
+        assert lo[k] == pytest.approx(default_value(name) / rm.REF_SPAN)
+        assert hi[k] == pytest.approx(default_value(name) * rm.REF_SPAN)
+    assert (lo["controller.horizon"], hi["controller.horizon"]) == (6, 16)
+    assert (lo["controller.period"], hi["controller.period"]) == (0.003, 0.008)
+    assert (lo["controller.fast_filter"], hi["controller.fast_filter"]) == (0.0, 1.0)
+    with pytest.raises(ValueError, match="unit cube"):
+        rm.decode(np.full(len(rm.DIMENSIONS), 1.5))
+
+
+def test_worst_margin_names_the_binding_metric():
+    from benchmarks import reach_mpc as rm
+
+    red = reductions_meeting(2.0)["const_20"]
+    assert rm.worst_margin(red, "const_20") == pytest.approx(2.0)
+    red["re_rms"] -= 5.0
+    assert rm.worst_margin(red, "const_20") == pytest.approx(-3.0)
+    assert rm.binding(red, "const_20") == "re_rms"
+    assert rm.worst_margin(red, "const_20", skip="re_rms") == pytest.approx(2.0)
+    assert rm.worst_margin(red, "const_20", band=3.0) == pytest.approx(0.0)
+
+
+def test_coordinate_search_climbs_to_the_optimum_and_halves_its_step():
+    from benchmarks import reach_mpc as rm
+
+    target = np.array([0.75, 0.25, 0.5])
+
+    def evaluate(moves, _round):
+        return [-float(np.sum((np.asarray(v) - target) ** 2)) for v in moves]
+
+    u0 = np.full(3, 0.5)
+    u, score, log = rm.coordinate_search(evaluate, u0, evaluate([u0], 0)[0], rounds=8)
+    assert np.allclose(u, target) and score == pytest.approx(0.0, abs=1e-12)
+    assert log[0]["improved"] and not log[-1]["improved"] and log[-1]["step"] < log[0]["step"]
+    assert all(0.0 <= x <= 1.0 for x in u)
+
+
+def test_reach_pipeline_keeps_failed_runs_out_and_writes_its_report(tmp_path, monkeypatch):
+    """The whole driver on a fake sweep: one run per batch fails (left out, not fatal); the best
+    point is the one the fake's optimum favours; report and figure written."""
+    from benchmarks import reach_mpc as rm
+
+    class Fake(td.Tuner):
+        def sweep(self, name, variant, design, *, seed=1, fixed=(), scenarios=td.SCENARIOS, failures="raise"):
+            assert variant == "Passive" or (fixed == ("controller.centralised=true",) and failures == "skip")
+            out = []
+            for j, d in enumerate(design):
+                if variant == "Passive":
+                    out.append({s: dict.fromkeys(KEYS, 1.0) for s in scenarios})
+                    continue
+                # better the smaller ref_re (a larger RE weight), and worse with ref_acc
+                x = d["controller.ref_re"] / 1.5e-3 + 0.2 * d["controller.ref_acc"] / 0.84
+                out.append({} if j == 1 else {s: {k: 0.5 + 0.1 * x for k in KEYS} for s in scenarios})
+            self.runs += len(design) * len(scenarios)
+            return out
+
+    monkeypatch.setattr(rm, "Tuner", Fake)
+    assert rm.main(["--out", str(tmp_path), "--samples", "8", "--rounds", "2"]) == 0
+    report = json.loads((tmp_path / "reach.json").read_text())
+    for scen in TARGETS:
+        b = report["best"][scen]
+        assert b["worst_margin"] >= b["global_best"]
+        assert b["parameters"]["controller.ref_re"] == pytest.approx(1.5e-3 / rm.REF_SPAN)
+    assert (tmp_path / "reach.png").stat().st_size > 10_000
+    assert "| const_20, seed 2 (targets − 3) |" in (tmp_path / "reach.md").read_text()

@@ -1,0 +1,333 @@
+"""The MPC's reach: can any weighting of the paper's controller structure meet all six targets of
+a table at once, and on another road seed?
+
+``python -m benchmarks.reach_mpc [SSP] [--controller distributed|centralised] [--out DIR]
+[--samples N] [--rounds N] [--workers N] [--scheduler ADDRESS] [--tuned TUNING_JSON]``
+
+``--controller centralised`` (``controller.centralised = true``) minimises the whole car's cost in
+one QP; ``distributed`` is the DMPC itself (four corner QPs, at most ``coord_iterations`` Jacobi
+exchanges). A lower cost is not a better metric: the truncated coordination is a different
+controller, and on some metrics a better one, so the two are searched alike and reported side by
+side. Searched, as real co-simulations (``orchestrator.sweep`` on Dask, EMC on), in a unit cube
+mapped to:
+
+- the seven scales ``ref_*`` (the weights: a smaller scale is a larger weight), log-uniform over
+  1/8 … 8 of the defaults (the tuning's ``SPAN`` is 4);
+- ``fast_filter`` in [0, 1] (how much of the stator-rotor modes' ringing the controller ignores:
+  0 lets it act on them — the RE lever);
+- ``horizon`` 6 … 16 steps and ``period`` 3 … 8 ms (whole milliseconds: the master's step).
+
+Objective per table: the *worst margin* ``min_k (reduction_k − target_k)`` over the six metrics
+(TDL: −10 % allowed); ≥ 0 means every target met. Stages:
+
+1. ``reach-global``: a scrambled Sobol design (the defaults first) on const_20 and accel_0_5, seed 1.
+2. ``reach-<scenario>-round<r>``: per table, a coordinate search in the cube from its best point
+   (each coordinate ± a step, the best improving move taken, the step halved when none improves).
+3. ``reach-seed2``: const_20 on road seed 2 (where the tuned DMPC's pitch falls short), the
+   defaults, the first 32 Sobol points and the two searches' best points — the worst margin
+   against the targets less 3 points (the issue's robustness band).
+
+Writes ``reach.json`` and ``reach.md`` (the best worst margin per table and seed, with the metric
+that binds) and ``reach.png`` (per table, each metric's reduction against the worst margin of the
+other five, every point evaluated, the non-dominated ones joined: the paper's target needs a point
+at or above-right of its star). Deterministic: the design is seeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .study_controllers import KEYS, LABELS, TARGETS, reductions
+from .study_cosim_controllers import default_value
+from .tune_dmpc import SCENARIOS, Tuner, pareto_mask
+
+__all__ = ["DIMENSIONS", "ROBUST_BAND", "decode", "main", "worst_margin", "binding", "coordinate_search"]
+
+REFS = ("ref_acc", "ref_pitch", "ref_roll", "ref_sd", "ref_re", "ref_td", "ref_force")
+REF_SPAN = 8.0
+#: name → how a unit coordinate maps to the FMU parameter
+DIMENSIONS = (*REFS, "fast_filter", "horizon", "period")
+ROBUST_BAND = 3.0  # points: the issue's "within 3 points on seeds 2 and 3"
+SEED_CHECK = (2,)  # seed 3 misses only what seed 1 misses (tuning.md)
+SEED_DESIGN = 32  # Sobol points of the seed check besides the defaults
+
+
+def decode(u) -> dict[str, float | int]:
+    """Controller parameters (``controller.<name>``) of a point ``u`` of the unit cube."""
+    u = np.asarray(u, dtype=float)
+    if u.shape != (len(DIMENSIONS),) or not (np.all(u >= 0.0) and np.all(u <= 1.0)):
+        raise ValueError(f"a point of the unit cube of {len(DIMENSIONS)} dimensions, got {u}")
+    out: dict[str, float | int] = {}
+    for name, x in zip(DIMENSIONS, u, strict=True):
+        if name in REFS:
+            out[f"controller.{name}"] = float(default_value(name) * REF_SPAN ** (2.0 * x - 1.0))
+        elif name == "fast_filter":
+            out["controller.fast_filter"] = float(x)
+        elif name == "horizon":
+            out["controller.horizon"] = int(round(6 + 10 * x))
+        else:  # period: whole milliseconds, 3 … 8
+            out["controller.period"] = int(round(3 + 5 * x)) / 1000.0
+    return out
+
+
+def encode_defaults() -> np.ndarray:
+    """The unit point closest to the DMPC's defaults (refs at the centre)."""
+    u = np.full(len(DIMENSIONS), 0.5)
+    u[DIMENSIONS.index("fast_filter")] = default_value("fast_filter")
+    u[DIMENSIONS.index("horizon")] = (default_value("horizon") - 6) / 10
+    u[DIMENSIONS.index("period")] = (1000 * default_value("period") - 3) / 5
+    return u
+
+
+def worst_margin(red: dict[str, float], scenario: str, band: float = 0.0, skip: str | None = None) -> float:
+    """``min_k (red_k − target_k + band)`` over the scenario's metrics (without ``skip``)."""
+    return min(red[k] - TARGETS[scenario][k] + band for k in KEYS if k != skip)
+
+
+def binding(red: dict[str, float], scenario: str) -> str:
+    """The metric with the smallest margin."""
+    return min(KEYS, key=lambda k: red[k] - TARGETS[scenario][k])
+
+
+def _point(u, runs: dict, passive: dict) -> dict:
+    """A design point: its cube coordinates, parameters and reductions per scenario run."""
+    u = [float(x) for x in u]
+    return {
+        "u": u,
+        "parameters": decode(u),
+        "reductions": {s: reductions(m, passive[s]) for s, m in runs.items()},
+    }
+
+
+def _score(point: dict, scenario: str, band: float = 0.0) -> float:
+    """The point's worst margin on ``scenario`` (−inf if that run failed)."""
+    red = point["reductions"].get(scenario)
+    return -math.inf if red is None else worst_margin(red, scenario, band)
+
+
+def coordinate_search(evaluate, u0, m0: float, rounds: int, step: float = 0.125):
+    """Maximise ``evaluate`` (list of unit points → list of scores) from ``u0`` (score ``m0``):
+    every coordinate ± ``step`` (clipped to the cube), the best improving move taken, the step
+    halved when none improves. Returns (u, score, log)."""
+    u, m, log = np.asarray(u0, dtype=float), m0, []
+    for r in range(rounds):
+        moves = []
+        for i in range(len(u)):
+            for sign in (1.0, -1.0):
+                v = u.copy()
+                v[i] = min(1.0, max(0.0, v[i] + sign * step))
+                if not np.array_equal(v, u) and not any(np.array_equal(v, w) for w in moves):
+                    moves.append(v)
+        scores = evaluate(moves, r)
+        i = int(np.argmax(scores))
+        log.append({"round": r + 1, "step": step, "best_move": scores[i], "improved": scores[i] > m})
+        if scores[i] > m:
+            u, m = moves[i], scores[i]
+        else:
+            step /= 2.0
+    return u, m, log
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.reach_mpc", description=__doc__.split("\n\n")[0])
+    ap.add_argument("ssp", nargs="?", default=None)
+    ap.add_argument("--controller", choices=("distributed", "centralised"), default="centralised")
+    ap.add_argument("--out", default="results/reach")
+    ap.add_argument(
+        "--samples", type=int, default=64, help="Sobol points besides the defaults (a power of 2)"
+    )
+    ap.add_argument("--rounds", type=int, default=2, help="coordinate-search rounds per table")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--scheduler", default=None)
+    ap.add_argument(
+        "--tuned", default=None, help="tuning.json of benchmarks.tune_dmpc: its DMPC in the figure"
+    )
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    tuner = Tuner(args.ssp, out, args.workers, args.scheduler)
+    central = (f"controller.centralised={str(args.controller == 'centralised').lower()}",)
+    t0 = time.perf_counter()
+
+    passive_runs = tuner.sweep(
+        "reach-passive", "Passive", [{"vehicle.road_seed": s} for s in (1, *SEED_CHECK)], seed=None
+    )
+    passive = dict(zip((1, *SEED_CHECK), passive_runs, strict=True))
+
+    from scipy.stats import qmc
+
+    cube = [encode_defaults(), *qmc.Sobol(len(DIMENSIONS), scramble=True, seed=5).random(args.samples)]
+    runs = tuner.sweep(
+        "reach-global", "SystemStructure", [decode(u) for u in cube], fixed=central, failures="skip"
+    )
+    points = [_point(u, r, passive[1]) for u, r in zip(cube, runs, strict=True)]
+
+    best = {}
+    for scen in SCENARIOS:
+        scored = [(p, _score(p, scen)) for p in points]
+        start, m_start = max(scored, key=lambda x: x[1])
+
+        def evaluate(moves, r, scen=scen):
+            res = tuner.sweep(
+                f"reach-{scen}-round{r + 1}",
+                "SystemStructure",
+                [decode(v) for v in moves],
+                fixed=central,
+                scenarios=(scen,),
+                failures="skip",
+            )
+            new = [_point(v, x, passive[1]) for v, x in zip(moves, res, strict=True)]
+            points.extend(new)
+            return [_score(p, scen) for p in new]
+
+        u, m, log = coordinate_search(evaluate, start["u"], m_start, args.rounds)
+        found = next(p for p in points if p["u"] == list(map(float, u)) and scen in p["reductions"])
+        red = found["reductions"][scen]
+        best[scen] = {
+            "u": found["u"],
+            "parameters": found["parameters"],
+            "worst_margin": m,
+            "binding": binding(red, scen),
+            "reductions": red,
+            "global_best": m_start,
+            "search": log,
+        }
+
+    seeds = {}
+    for s in SEED_CHECK:
+        design = cube[: SEED_DESIGN + 1] + [np.array(best[scen]["u"]) for scen in SCENARIOS]
+        res = tuner.sweep(
+            f"reach-seed{s}",
+            "SystemStructure",
+            [decode(u) for u in design],
+            seed=s,
+            fixed=central,
+            scenarios=("const_20",),
+            failures="skip",
+        )
+        pts = [_point(u, x, passive[s]) for u, x in zip(design, res, strict=True)]
+        margins = [_score(p, "const_20", ROBUST_BAND) for p in pts]
+        i = int(np.argmax(margins))
+        seeds[s] = {
+            "best_worst_margin": margins[i],
+            "binding": binding(pts[i]["reductions"]["const_20"], "const_20"),
+            "best_reductions": pts[i]["reductions"]["const_20"],
+            "best_parameters": pts[i]["parameters"],
+            "max_pitch": max(p["reductions"]["const_20"]["pitch_rms"] for p in pts if p["reductions"]),
+            "points": pts,
+        }
+
+    report = {
+        "controller": args.controller,
+        "dimensions": list(DIMENSIONS),
+        "ref_span": REF_SPAN,
+        "samples": args.samples,
+        "passive": passive,
+        "points": points,
+        "best": best,
+        "seeds": seeds,
+        "runs": tuner.runs,
+        "batches": tuner.batches,
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    tuned = None
+    if args.tuned:
+        tuned = json.loads(Path(args.tuned).read_text())["seeds"]["1"]["dmpc_red"]
+    (out / "reach.json").write_text(json.dumps(report, indent=1, default=float))
+    write_report(report, out, tuned)
+    print(f"wrote {out}/ (reach.json, reach.md, reach.png): {tuner.runs} runs, {report['wall_s']} s")
+    return 0
+
+
+def write_report(report: dict, out: Path, tuned: dict | None = None) -> None:
+    """``reach.md`` and ``reach.png`` from a ``reach.json`` report."""
+    lines = [
+        f"# The {report['controller']} MPC's reach",
+        "",
+        f"{report['runs']} co-simulations in {report['wall_s']:.0f} s wall; "
+        f"{len(report['points'])} parameter points on seed 1 "
+        f"({report['samples']} Sobol + defaults + searches). "
+        "Worst margin = min over the six metrics of (reduction − the paper's DMPC reduction), points; "
+        "≥ 0: every target met.",
+        "",
+        "| table, seed | best worst margin | binding metric | bva | SD | TDL | roll | pitch | RE |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for scen, b in report["best"].items():
+        r = b["reductions"]
+        lines.append(
+            f"| {scen}, seed 1 | {b['worst_margin']:+.1f} | {b['binding']} | "
+            + " | ".join(f"{r[k]:+.1f}" for k in KEYS)
+            + " |"
+        )
+    for s, d in report["seeds"].items():
+        r = d["best_reductions"]
+        lines.append(
+            f"| const_20, seed {s} (targets − {ROBUST_BAND:g}) | {d['best_worst_margin']:+.1f} | "
+            f"{d['binding']} | " + " | ".join(f"{r[k]:+.1f}" for k in KEYS) + " |"
+        )
+    lines += [
+        "",
+        "Targets: "
+        + "; ".join(
+            f"{scen}: " + ", ".join(f"{k.split('_')[0]} ≥ {t:+.1f}" for k, t in TARGETS[scen].items())
+            for scen in TARGETS
+        ),
+        "",
+    ]
+    for scen, b in report["best"].items():
+        lines.append(
+            f"Best point, {scen}: "
+            + ", ".join(f"{k.split('.')[1]} = {v:.4g}" for k, v in b["parameters"].items())
+        )
+    (out / "reach.md").write_text("\n".join(lines) + "\n")
+    plot_reach(report, out / "reach.png", tuned)
+
+
+def plot_reach(report: dict, path: Path, tuned: dict | None = None) -> None:
+    """Per table, one panel per metric: its reduction (x) against the worst margin of the other
+    five (y) over every evaluated point; the front joined; the target at (target, 0)."""
+    from orchestrator.plots import figure
+
+    fig = figure(figsize=(4.0 * len(KEYS), 3.8 * len(TARGETS)))
+    axes = fig.subplots(len(TARGETS), len(KEYS), squeeze=False)
+    for row, scen in enumerate(TARGETS):
+        reds = [p["reductions"][scen] for p in report["points"] if scen in p["reductions"]]
+        for col, k in enumerate(KEYS):
+            ax = axes[row, col]
+            pts = np.array([[r[k], worst_margin(r, scen, skip=k)] for r in reds])
+            ok = pts[:, 1] > -60
+            ax.scatter(pts[ok, 0], pts[ok, 1], s=8, color="0.6")
+            front = pts[pareto_mask(pts)]
+            front = front[np.argsort(front[:, 0])]
+            ax.plot(front[:, 0], front[:, 1], "o-", ms=3, color="C0")
+            if tuned is not None:
+                ax.plot(tuned[scen][k], worst_margin(tuned[scen], scen, skip=k), "s", color="C2", ms=7)
+            ax.plot(TARGETS[scen][k], 0.0, "*", color="C3", ms=13)
+            ax.axvline(TARGETS[scen][k], color="C3", lw=0.7, ls=":")
+            ax.axhline(0.0, color="C3", lw=0.7, ls=":")
+            ax.set_xlabel(f"{LABELS[k].split(' (')[0]} reduction (%)", fontsize=8)
+            if col == 0:
+                ax.set_ylabel(f"{scen}: worst margin of the other five (points)", fontsize=8)
+            ax.grid(True, alpha=0.3)
+            lo = max(-40.0, min(pts[ok, 1].min(), -5.0))
+            ax.set_ylim(lo, max(5.0, pts[:, 1].max() + 2))
+    fig.suptitle(
+        f"{report['controller'].capitalize()} MPC (every point a coupled co-simulation): a target is "
+        "reachable with the other five only if a point lies at or above-right of the star; "
+        "grey: points, blue: front, green: tuned DMPC",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
