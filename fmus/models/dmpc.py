@@ -126,11 +126,14 @@ def _coord_inputs(g, z0, h_off, z_off, u, nu, nr, qv, lv, uv):
 
 @kernel
 def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z0, free, n_rows,
-                n_steps, soft_q, soft_l, best, cand):  # fmt: skip
+                n_steps, soft_q, soft_l, best, cand, tol, more, h_off, z_off, qv, lv, uv):  # fmt: skip
     """The plans' move after the corners' QPs (OSQP's x in ``xv`` where ``okv``, else the current
     plan kept): ``cand = clip(ũ + α(ũ* − ũ) + β(ũ − ũ_prev))``, or the safe convex step
-    ``ũ + a_safe (ũ* − ũ)`` if that raises J. Returns ``(J(cand), max |cand − ũ|, mask)``, bit i
-    of ``mask`` set where corner i's x was not finite (then treated as failed)."""
+    ``ũ + a_safe (ũ* − ũ)`` if that raises J. Returns ``(J(cand), max |cand − ũ|, mask,
+    converged)``: bit i of ``mask`` set where corner i's x was not finite (then treated as
+    failed); converged when J fell by at most ``tol·|J(cand)|``. Unless converged, and if ``more``
+    iterations follow, the corners' next QP data from ``cand`` (:func:`_coord_inputs`): one
+    compiled call per iteration."""
     nu = n_steps
     not_finite = 0
     for i in range(xv.shape[0]):
@@ -160,7 +163,10 @@ def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z
         d = abs(cand[j] - u[j])
         if d > residual or math.isnan(d):
             residual = d
-    return j_c, residual, not_finite
+    converged = j_u - j_c <= tol * abs(j_c)  # the cost stopped falling
+    if more and not converged:
+        _coord_inputs(g, z0, h_off, z_off, cand, nu, n_rows // xv.shape[0] * nu, qv, lv, uv)
+    return j_c, residual, not_finite, converged
 
 
 class DmpcController:
@@ -261,13 +267,11 @@ class DmpcController:
     def cost(self, plan: np.ndarray, x0: np.ndarray, w: np.ndarray) -> float:
         """J of a normalised corner-major plan (eq. 32 normalised, with the soft penalties)."""
         pb = self.problem
-        g = pb.gradient(x0, w)
-        return float(
-            plan @ pb.H @ plan
-            + 2 * g @ plan
-            + pb.free_cost(x0, w)
-            + self._penalty(plan, pb.constraint_offset(x0, w))
-        )
+        return self._cost(plan, pb.gradient(x0, w), pb.constraint_offset(x0, w), pb.free_cost(x0, w))
+
+    def _cost(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> float:
+        """:meth:`cost` from the period's gradient ``g``, constraint offset ``z0`` and free cost."""
+        return float(plan @ self.problem.H @ plan + 2 * g @ plan + free + self._penalty(plan, z0))
 
     def _penalty(self, plan: np.ndarray, z0: np.ndarray) -> float:
         pb = self.problem
@@ -296,34 +300,37 @@ class DmpcController:
         call. Updates the stored plan (used to warm-start and as the safe action) and returns it.
         """
         mode = mode or self.params.mode
+        if mode not in ("centralised", "distributed"):
+            raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
+        pb = self.problem
+        # the period's data, computed once: both solvers and the cost of the result use them
+        g, z0, free = pb.gradient(x0, w), pb.constraint_offset(x0, w), pb.free_cost(x0, w)
         start = self._shifted()
         if mode == "centralised":
-            sol = self._solve_centralised(x0, w, start)
-        elif mode == "distributed":
-            sol = self._solve_distributed(x0, w, start, iterations or int(self.params.coord_iterations))
+            sol = self._solve_centralised(g, z0, start)
         else:
-            raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
+            sol = self._solve_distributed(g, z0, free, start, iterations or int(self.params.coord_iterations))
         self.plan = sol
-        self.last = self._solution(sol, x0, w)
+        self.last = self._solution(sol, g, z0, free)
         return self.last
 
-    def _solution(self, plan: np.ndarray, x0, w) -> MpcSolution:
+    def _solution(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> MpcSolution:
         pb, it = self.problem, self._diag
         forces = np.clip(plan.reshape(pb.M, pb.N) * self.params.u_ref, -self.params.u_max, self.params.u_max)
         return MpcSolution(
             u=forces[:, 0].copy(),
             plan=forces,
-            cost=self.cost(plan, x0, w),
+            cost=self._cost(plan, g, z0, free),
             iterations=it[0],
             residual=it[1],
             qp_iterations=it[2],
             failures=it[3],
         )
 
-    def _solve_centralised(self, x0, w, start) -> np.ndarray:
-        pb, qp = self.problem, self._central()
+    def _solve_centralised(self, g, z0, start) -> np.ndarray:
+        qp = self._central()
         qp.resume()
-        u, iters = qp.solve(pb.gradient(x0, w), pb.constraint_offset(x0, w))
+        u, iters = qp.solve(g, z0)
         failures = 0
         if u is None:
             u, failures = start, 1
@@ -331,7 +338,7 @@ class DmpcController:
         self._diag = (1, 0.0, iters, failures)
         return u
 
-    def _solve_distributed(self, x0, w, start, iterations: int) -> np.ndarray:
+    def _solve_distributed(self, g, z0, free, start, iterations: int) -> np.ndarray:
         """Relaxed Jacobi exchange with heavy-ball momentum and a monotone fallback.
 
         Each iteration, every corner minimises the global cost over its own sequence with the
@@ -343,24 +350,24 @@ class DmpcController:
         pb, qps = self.problem, self._corners()
         for qp in qps:
             qp.resume()
-        g = pb.gradient(x0, w)
-        z0 = pb.constraint_offset(x0, w)
-        free = pb.free_cost(x0, w)
-        u = start.copy()
+        u = start  # a fresh array (:meth:`_shifted`)
         u_prev = u.copy()
         cand = np.empty_like(u)
         best = np.empty_like(u)
+        h, zu, bound, n_rows, n_steps = pb.H, pb.Zu, pb.u_bound, pb.M * pb.n_con, pb.N
         alpha, beta, a_safe = self.relaxation, self.momentum, 1.0 / pb.M
         soft = (float(self.params.soft_quadratic), float(self.params.soft_linear))
-        xv, okv, nu, nr = self._xv, self._okv, pb.N, pb.n_con * pb.N
+        tol = float(self.params.coord_tol)
+        xv, okv, qv, lv, uv = self._xv, self._okv, self._qv, self._lv, self._uv
+        h_off, z_off = self._h_off, self._z_off
         failures = qp_iter = 0
         residual, done = 0.0, 0
-        j_u = _coord_cost(u, pb.H, g, pb.Zu, z0, free, pb.M * pb.n_con, pb.N, *soft)
+        j_u = _coord_cost(u, h, g, zu, z0, free, n_rows, n_steps, *soft)
+        # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
+        # trajectories, and through their effect on i's soft-constrained outputs
+        _coord_inputs(g, z0, h_off, z_off, u, n_steps, pb.n_con * n_steps, qv, lv, uv)
         for it in range(1, iterations + 1):
             done = it
-            # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
-            # trajectories, and through their effect on i's soft-constrained outputs
-            _coord_inputs(g, z0, self._h_off, self._z_off, u, nu, nr, self._qv, self._lv, self._uv)
             for i, qp in enumerate(qps):
                 x, n_it = qp.solve_prepared()
                 qp_iter += n_it
@@ -370,25 +377,21 @@ class DmpcController:
                 else:
                     xv[i] = x
                     okv[i] = 1.0
-            j_c, residual, not_finite = _coord_step(
-                u, u_prev, xv, okv, alpha, beta, a_safe, pb.u_bound, j_u, pb.H, g, pb.Zu, z0, free,
-                pb.M * pb.n_con, pb.N, *soft, best, cand,
+            j_c, residual, not_finite, converged = _coord_step(
+                u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z0, free, n_rows,
+                n_steps, *soft, best, cand, tol, it < iterations, h_off, z_off, qv, lv, uv,
             )  # fmt: skip
             if not_finite:  # OSQP "solved" to a non-finite x: a failure, that corner keeps its plan
                 for i, qp in enumerate(qps):
                     if not_finite >> i & 1:
                         qp.restart()
                         failures += 1
-            decrease = j_u - j_c
             u_prev, u, cand, j_u = u, cand, u_prev, j_c
-            if decrease <= self.params.coord_tol * abs(j_c):  # converged: the cost stopped falling
+            if converged:
                 break
         self.qp_failures += failures
         self._diag = (done, residual, qp_iter, failures)
         return u
-
-    def _cost_fast(self, plan, g, z0, free) -> float:
-        return float(plan @ (self.problem.H @ plan) + 2 * g @ plan + free + self._penalty(plan, z0))
 
     def unconstrained_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """First move of the unconstrained MPC as a linear law, ``u = −Kx x0 − Kw w`` (N), from

@@ -23,6 +23,7 @@ __all__ = ["SoftQp", "osqp_settings", "CHECK_TERMINATION"]
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 _OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum comparisons per solve
 CHECK_TERMINATION = 1
+_LIVE = ("solver", "_core", "_info", "_sol")  # the OSQP workspace and views of it: never pickled
 
 
 def osqp_settings(params: DmpcParams) -> dict:
@@ -81,10 +82,15 @@ class SoftQp:
         self.solver = osqp.OSQP()
         self.solver.setup(p, q, a, l, u, **settings)
         # The public update()/solve() of osqp 1.x add ~25 µs of Python per call (infinity look-ups,
-        # an info namespace): call the extension object directly when it is there (osqp < 2).
-        self._core = getattr(self.solver, "_solver", None)
-        if not all(hasattr(self._core, k) for k in ("update_data_vec", "solve", "info", "solution")):
-            self._core = None
+        # an info namespace): call the extension object directly when it is there (osqp < 2), and
+        # keep its info and solution objects, which are views of the workspace (the same object on
+        # every access), not copies: 1.3 µs less per solve than looking them up each time.
+        core = getattr(self.solver, "_solver", None)
+        usable = all(hasattr(core, k) for k in ("update_data_vec", "solve", "info", "solution"))
+        if usable and core.info is core.info and core.solution is core.solution:
+            self._core, self._info, self._sol = core, core.info, core.solution
+        else:
+            self._core = self._info = self._sol = None
 
     # -- state: what a snapshot carries instead of OSQP's workspace --------------------------------
     def _rho(self) -> float:
@@ -96,9 +102,9 @@ class SoftQp:
             return self._start
         if not self._solved:
             return None
-        sol = self.solver._solver.solution
-        x = np.zeros(self.nu + self.ns) if self._restarted else np.array(sol.x, dtype=float)
-        y = np.array(sol.y, dtype=float)
+        sol = self.solver._solver.solution  # .x and .y are fresh float arrays on every access
+        x = np.zeros(self.nu + self.ns) if self._restarted else np.asarray(sol.x, dtype=float)
+        y = np.asarray(sol.y, dtype=float)
         if not math.isfinite(y.sum()):
             y = np.zeros_like(y)
         return x, y
@@ -112,7 +118,7 @@ class SoftQp:
             self.solver._solver.warm_start(*start)
 
     def __getstate__(self) -> dict:
-        state = {k: v for k, v in self.__dict__.items() if k not in ("solver", "_core")}
+        state = {k: v for k, v in self.__dict__.items() if k not in _LIVE}
         state["_start"] = self._warm_start()
         state["_rho_now"] = self._rho()
         return state
@@ -153,18 +159,21 @@ class SoftQp:
         """Solve with the data vectors as they are; ``(OSQP's x, iterations)``, x None (and the
         primal restarted) if OSQP did not solve. The caller checks x[:nu] is finite (else
         :meth:`restart`) and clips it to the box."""
-        if self._core is not None:
-            self._core.update_data_vec(self.q, self.l, self.u)  # positional: 0.6 µs less per call
-            self._core.solve()
-            info, x = self._core.info, self._core.solution.x
+        core = self._core
+        if core is not None:  # the hot path: the extension's own methods, no result objects
+            core.update_data_vec(self.q, self.l, self.u)  # positional: 0.6 µs less per call
+            core.solve()
+            info = self._info
+            x = self._sol.x if info.status_val in _OK_VALUES else None  # a fresh array
         else:
             self.solver.update(q=self.q, l=self.l, u=self.u)
             res = self.solver.solve(raise_error=False)
-            info, x = res.info, res.x
+            info = res.info
+            x = res.x if info.status_val in _OK_VALUES else None
         self.run_time += info.run_time
         self._solved = True
-        if info.status_val not in _OK_VALUES or x is None:
+        if x is None:
             self.restart()
             return None, int(info.iter)
         self._restarted = False
-        return x, int(info.iter)
+        return x, info.iter
