@@ -92,14 +92,12 @@ def _np_sum(a):
 
 
 @kernel
-def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l):
-    """J of a normalised plan: ``ũᵀHũ + 2 gᵀũ + free`` plus the soft-limit penalty of the worst
-    violation of each of the ``n_rows`` constrained outputs over its ``n_steps`` steps (the
-    arithmetic of :meth:`DmpcController.cost`)."""
-    j = np.dot(plan, np.dot(h, plan)) + np.dot(2.0 * g, plan) + free
+def _penalty(plan, zu, z0, n_rows, n_steps, soft_q, soft_l):
+    """The soft-limit penalty ``ρ₂|s|² + 2ρ₁Σs`` of the worst violation ``s`` of each of the
+    ``n_rows`` constrained outputs ``z = z0 + Zu ũ`` over its ``n_steps`` steps."""
     z = z0 + np.dot(zu, plan)
     if -1.0 <= z.min() and z.max() <= 1.0:  # no soft limit violated (the usual case): s = 0
-        return j + 0.0
+        return 0.0
     s = np.empty(n_rows)
     for r in range(n_rows):
         worst = abs(z[r * n_steps])
@@ -108,7 +106,37 @@ def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l):
             if v > worst or math.isnan(v):
                 worst = v
         s[r] = max(0.0, worst - 1.0)
-    return j + (np.dot(soft_q * s, s) + 2.0 * soft_l * _np_sum(s))
+    return np.dot(soft_q * s, s) + 2.0 * soft_l * _np_sum(s)
+
+
+@kernel
+def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, row_first):
+    """J of a normalised plan: ``ũᵀHũ + 2 gᵀũ + free`` plus the soft-limit penalty
+    (:func:`_penalty`). ``row_first``: ``ũᵀH`` first, as :meth:`DmpcController.cost` sums it,
+    else ``Hũ`` first, as the coordination does (the same up to round-off, H being symmetric)."""
+    hu = np.dot(plan, h) if row_first else np.dot(h, plan)
+    j = np.dot(plan, hu) + np.dot(2.0 * g, plan) + free
+    return j + _penalty(plan, zu, z0, n_rows, n_steps, soft_q, soft_l)
+
+
+@kernel
+def _shift(plan, n_steps):
+    """The plans one period on: each corner's sequence one step earlier, zero at its end."""
+    out = np.zeros(plan.shape[0])
+    for i in range(0, plan.shape[0], n_steps):
+        for k in range(n_steps - 1):
+            out[i + k] = plan[i + k + 1]
+    return out
+
+
+@kernel
+def _forces(plan, n_steps, u_ref, u_max):
+    """Forces (M, N) N of a normalised corner-major plan, clipped to ``±u_max``."""
+    out = np.empty((plan.shape[0] // n_steps, n_steps))
+    for j in range(plan.shape[0]):
+        v = plan[j] * u_ref
+        out[j // n_steps, j % n_steps] = -u_max if v < -u_max else (u_max if v > u_max else v)
+    return out
 
 
 @kernel
@@ -153,11 +181,11 @@ def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z
     for j in range(u.shape[0]):
         v = u[j] + alpha * (best[j] - u[j]) + beta * (u[j] - u_prev[j])
         cand[j] = -bound if v < -bound else (bound if v > bound else v)
-    j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+    j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, False)
     if j_c > j_u:
         for j in range(u.shape[0]):
             cand[j] = u[j] + a_safe * (best[j] - u[j])
-        j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+        j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, False)
     residual = 0.0
     for j in range(u.shape[0]):
         d = abs(cand[j] - u[j])
@@ -266,29 +294,17 @@ class DmpcController:
     # -- cost -----------------------------------------------------------------------------------
     def cost(self, plan: np.ndarray, x0: np.ndarray, w: np.ndarray) -> float:
         """J of a normalised corner-major plan (eq. 32 normalised, with the soft penalties)."""
-        pb = self.problem
-        return self._cost(plan, pb.gradient(x0, w), pb.constraint_offset(x0, w), pb.free_cost(x0, w))
+        return self._cost(np.ascontiguousarray(plan, dtype=float), *self.problem.period_data(x0, w))
 
     def _cost(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> float:
         """:meth:`cost` from the period's gradient ``g``, constraint offset ``z0`` and free cost."""
-        return float(plan @ self.problem.H @ plan + 2 * g @ plan + free + self._penalty(plan, z0))
-
-    def _penalty(self, plan: np.ndarray, z0: np.ndarray) -> float:
-        pb = self.problem
-        z = z0 + pb.Zu @ plan
-        if -1.0 <= z.min() and z.max() <= 1.0:  # no soft limit violated (the usual case): s = 0
-            return 0.0
-        z = z.reshape(pb.M * pb.n_con, pb.N)
-        s = np.maximum(0.0, np.max(np.abs(z), axis=1) - 1.0)
-        return float(self.params.soft_quadratic * s @ s + 2 * self.params.soft_linear * s.sum())
+        pb, prm = self.problem, self.params
+        soft = (float(prm.soft_quadratic), float(prm.soft_linear))
+        return float(_coord_cost(plan, pb.H, g, pb.Zu, z0, free, pb.M * pb.n_con, pb.N, *soft, True))
 
     # -- solving --------------------------------------------------------------------------------
     def _shifted(self) -> np.ndarray:
-        pb = self.problem
-        p = self.plan.reshape(pb.M, pb.N)
-        out = np.zeros_like(p)
-        out[:, :-1] = p[:, 1:]
-        return out.reshape(-1)
+        return _shift(self.plan, self.problem.N)
 
     def solve(
         self, x0: np.ndarray, w: np.ndarray, *, mode: str | None = None, iterations: int | None = None
@@ -303,8 +319,7 @@ class DmpcController:
         if mode not in ("centralised", "distributed"):
             raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
         pb = self.problem
-        # the period's data, computed once: both solvers and the cost of the result use them
-        g, z0, free = pb.gradient(x0, w), pb.constraint_offset(x0, w), pb.free_cost(x0, w)
+        g, z0, free = pb.period_data(x0, w)  # once: both solvers and the result's cost use them
         start = self._shifted()
         if mode == "centralised":
             sol = self._solve_centralised(g, z0, start)
@@ -315,8 +330,8 @@ class DmpcController:
         return self.last
 
     def _solution(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> MpcSolution:
-        pb, it = self.problem, self._diag
-        forces = np.clip(plan.reshape(pb.M, pb.N) * self.params.u_ref, -self.params.u_max, self.params.u_max)
+        it = self._diag
+        forces = _forces(plan, self.problem.N, float(self.params.u_ref), float(self.params.u_max))
         return MpcSolution(
             u=forces[:, 0].copy(),
             plan=forces,
@@ -362,7 +377,7 @@ class DmpcController:
         h_off, z_off = self._h_off, self._z_off
         failures = qp_iter = 0
         residual, done = 0.0, 0
-        j_u = _coord_cost(u, h, g, zu, z0, free, n_rows, n_steps, *soft)
+        j_u = _coord_cost(u, h, g, zu, z0, free, n_rows, n_steps, *soft, False)
         # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
         # trajectories, and through their effect on i's soft-constrained outputs
         _coord_inputs(g, z0, h_off, z_off, u, n_steps, pb.n_con * n_steps, qv, lv, uv)
@@ -443,11 +458,9 @@ class DmpcController:
         if not meas.is_finite():
             self.qp_failures += 1
             self.plan = self._shifted()
-            self.u_held = np.clip(
-                self.plan.reshape(self.problem.M, -1)[:, 0] * self.params.u_ref,
-                -self.params.u_max,
-                self.params.u_max,
-            )
+            self.u_held = _forces(
+                self.plan, self.problem.N, float(self.params.u_ref), float(self.params.u_max)
+            )[:, 0].copy()
             return self.u_held.copy()
         x0, w = self.vectors(meas)
         x0 = self.filter_state(x0, w)

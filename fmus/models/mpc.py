@@ -13,6 +13,7 @@ import numpy as np
 
 from .control import zoh
 from .decomposition import CoupledSystem
+from .jit import kernel
 
 __all__ = ["DmpcParams", "MpcProblem", "MpcSolution", "build_problem", "dare"]
 
@@ -125,6 +126,30 @@ def dare(
     raise ArithmeticError("the Riccati doubling iteration did not converge")
 
 
+@kernel
+def _affine(a, x, b, w):
+    """``a x + b w``."""
+    return np.dot(a, x) + np.dot(b, w)
+
+
+@kernel
+def _free_cost(x0, w, yx, yw, y_weight, tx, tw, p):
+    """r(x0, w) of :class:`MpcProblem`: the weighted free outputs plus the terminal cost."""
+    r = _affine(yx, x0, yw, w)
+    t = _affine(tx, x0, tw, w)
+    return np.dot(r, y_weight * r) + np.dot(np.dot(t, p), t)
+
+
+@kernel
+def _period_data(x0, w, fx, fw, zx, zw, yx, yw, y_weight, tx, tw, p):
+    """A period's gradient, constraint offset and free cost in one compiled call."""
+    return _affine(fx, x0, fw, w), _affine(zx, x0, zw, w), _free_cost(x0, w, yx, yw, y_weight, tx, tw, p)
+
+
+def _vec(x) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=float)  # the one array type the kernels are compiled for
+
+
 @dataclass(frozen=True)
 class MpcProblem:
     """The condensed QP of the whole horizon, in normalised units, corners' inputs corner-major.
@@ -160,15 +185,21 @@ class MpcProblem:
     bwd: np.ndarray
 
     def free_cost(self, x0: np.ndarray, w: np.ndarray) -> float:
-        r = self.Yx @ x0 + self.Yw @ w
-        t = self.Tx @ x0 + self.Tw @ w
-        return float(r @ (self.y_weight * r) + t @ self.P @ t)
+        return float(_free_cost(_vec(x0), _vec(w), self.Yx, self.Yw, self.y_weight, self.Tx, self.Tw, self.P))
 
     def gradient(self, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return self.Fx @ x0 + self.Fw @ w
+        return _affine(self.Fx, _vec(x0), self.Fw, _vec(w))
 
     def constraint_offset(self, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
-        return self.Zx @ x0 + self.Zw @ w
+        return _affine(self.Zx, _vec(x0), self.Zw, _vec(w))
+
+    def period_data(self, x0: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(gradient, constraint_offset, free_cost)`` of a period, in one compiled call."""
+        g, z0, free = _period_data(
+            _vec(x0), _vec(w), self.Fx, self.Fw, self.Zx, self.Zw, self.Yx, self.Yw, self.y_weight,
+            self.Tx, self.Tw, self.P,
+        )  # fmt: skip
+        return g, z0, float(free)
 
 
 def build_problem(
