@@ -11,6 +11,7 @@ import pytest
 from scipy.linalg import solve_discrete_are
 from scipy.signal import cont2discrete
 
+from fmus.models import jit
 from fmus.models.control import Measurement, car_metrics, car_plant, simulate_car, zoh
 from fmus.models.dmpc import (
     CoupledSystem,
@@ -24,6 +25,7 @@ from fmus.models.dmpc import (
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import Scenario
 from fmus.models.vertical import linear_model
+from fmus.slaves.base import dump_state, load_state
 
 # -- helpers ---------------------------------------------------------------------------------------
 
@@ -389,6 +391,69 @@ def test_same_inputs_give_bit_identical_outputs(states):
         assert (
             np.array_equal(sa.plan, sb.plan) and sa.cost == sb.cost and sa.qp_iterations == sb.qp_iterations
         )
+
+
+# the hot path (compiled kernels, OSQP's extension called directly) against what it must equal
+FAILING = dict(osqp_max_iter=40, sd_max=0.004)  # some corner QPs fail, soft limits active
+
+
+def _run(ctrl, states):
+    out = [ctrl.solve(x0, w) for x0, w in states]
+    return (
+        np.array([s.plan for s in out]),
+        np.array([s.cost for s in out]),
+        [(s.iterations, s.qp_iterations, s.failures) for s in out],
+    )
+
+
+@pytest.mark.parametrize("mode", ["distributed", "centralised"])
+def test_compiled_and_plain_python_controllers_agree(states, mode):
+    plain = jit.plain_copy().dmpc  # the same source as plain Python (IWM_COSIM_PURE=1)
+    for extra in ({}, FAILING):
+        a = _run(vehicle_controller(DmpcParams(mode=mode, **extra)), states)
+        b = _run(plain.vehicle_controller(plain.DmpcParams(mode=mode, **extra)), states)
+        assert a[2] == b[2]  # the same OSQP iterations, coordination iterations and failures
+        assert np.max(np.abs(a[0] - b[0])) <= 1e-12 * np.max(np.abs(a[0]))
+        np.testing.assert_allclose(a[1], b[1], rtol=1e-12, atol=0)
+        if extra:
+            assert sum(f for *_, f in a[2]) > 0
+
+
+def test_a_restored_controller_continues_bit_for_bit_beside_the_original(states):
+    # an FMU state (of a restored controller): OSQP is rebuilt from its setup data, the corner QPs'
+    # data stay rows of the stacked arrays, the original's workspace stays its own
+    ctrl = vehicle_controller(DmpcParams(**FAILING))
+    _run(ctrl, states[:25])
+    copy = load_state(dump_state(load_state(dump_state(ctrl))))
+    for x0, w in states[25:]:
+        sa, sb = ctrl.solve(x0, w), copy.solve(x0, w)
+        assert np.array_equal(sa.plan, sb.plan) and sa.cost == sb.cost
+        assert (sa.qp_iterations, sa.failures) == (sb.qp_iterations, sb.failures)
+    assert ctrl.qp_failures == copy.qp_failures > 0
+
+
+def test_the_cost_equals_the_predicted_outputs_weighted(states):
+    """J from the period's data (one compiled call) against eq. 32 evaluated on the predicted
+    outputs, terminal deviation and soft-limit violations directly."""
+    ctrl = vehicle_controller(DmpcParams(sd_max=0.004))
+    pb, prm = ctrl.problem, ctrl.params
+    r_weight = np.diag(pb.H - pb.Yu.T @ (pb.y_weight[:, None] * pb.Yu) - pb.Tu.T @ pb.P @ pb.Tu)
+    violated = 0
+    for x0, w in states[::6]:
+        sol = ctrl.solve(x0, w)
+        plan = ctrl.plan
+        g, z0, free = pb.period_data(x0, w)
+        assert np.array_equal(g, pb.gradient(x0, w)) and np.array_equal(z0, pb.constraint_offset(x0, w))
+        assert free == pb.free_cost(x0, w)
+        y = pb.Yx @ x0 + pb.Yw @ w + pb.Yu @ plan
+        t = pb.Tx @ x0 + pb.Tw @ w + pb.Tu @ plan
+        z = (pb.Zx @ x0 + pb.Zw @ w + pb.Zu @ plan).reshape(-1, pb.N)
+        s = np.maximum(0.0, np.max(np.abs(z), axis=1) - 1.0)
+        violated += bool(s.any())
+        j = y @ (pb.y_weight * y) + plan @ (r_weight * plan) + t @ pb.P @ t
+        j += prm.soft_quadratic * s @ s + 2 * prm.soft_linear * s.sum()
+        assert sol.cost == pytest.approx(j, rel=1e-9) and sol.cost == ctrl.cost(plan, x0, w)
+    assert violated > 0
 
 
 def test_parameters_are_validated():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import SSP_DIR, FmuRunner, built_fmu
 
+from fmus.slaves.base import dump_state, load_state
 from orchestrator.errors import SimulationError
 
 H = 1e-3  # s
@@ -95,10 +96,26 @@ def test_a_restored_state_replays_bit_for_bit_in_the_same_and_a_fresh_instance(s
         fresh.fmu.setFMUstate(s)
         fresh.fmu.freeFMUstate(s)
         fresh.time = t
+        again = fresh.fmu.getFMUstate()  # a state of a restored instance: its views still views
+        assert np.array_equal(_run(fresh, outputs, inputs), first, equal_nan=True)
+        fresh.fmu.setFMUstate(again)
+        fresh.fmu.freeFMUstate(again)
+        fresh.time = t
         assert np.array_equal(_run(fresh, outputs, inputs), first, equal_nan=True)
         assert "error" not in fresh.log().lower()
     finally:
         fresh.free()
+
+
+def test_views_stay_views_through_states_of_restored_objects():
+    """dump_state keeps numpy views aliased to their array, also in the state of an object that
+    was itself restored from one (the DMPC's corner QPs keep their data as rows of one array)."""
+    root = np.arange(20.0).reshape(4, 5)
+    obj = {"root": root, "row": root[1], "column": root[:, 2], "part": root[1][2:4]}
+    for generation in range(3):
+        obj = load_state(dump_state(obj))
+        obj["root"][1, 2] = -1.0 - generation
+        assert obj["row"][2] == obj["column"][1] == obj["part"][0] == -1.0 - generation
 
 
 def test_the_restored_state_is_the_snapshot_not_the_instance_since():

@@ -77,9 +77,11 @@ class _ViewPickler(pickle.Pickler):
             root = obj.base
             while isinstance(root.base, np.ndarray):
                 root = root.base
-            if root.base is None:
-                offset = obj.__array_interface__["data"][0] - root.__array_interface__["data"][0]
-                return _rebuild_view, (root, offset, obj.shape, obj.strides, obj.dtype, obj.flags.writeable)
+            # root: the array the view rests on; its own base, if any, is no array (an unpickled
+            # array may keep its data in the pickle's bytes), so a restored instance's views are
+            # views in its next state too
+            offset = obj.__array_interface__["data"][0] - root.__array_interface__["data"][0]
+            return _rebuild_view, (root, offset, obj.shape, obj.strides, obj.dtype, obj.flags.writeable)
         if type(obj) is memoryview and isinstance(obj.obj, np.ndarray) and obj.nbytes == obj.obj.nbytes:
             # jit.view on the plain-Python path: a memoryview of a whole array
             return memoryview, (obj.obj,)
@@ -95,7 +97,9 @@ def _rebuild_view(root, offset, shape, strides, dtype, writeable):
 def dump_state(obj) -> bytes:
     """Pickle ``obj`` keeping numpy views (and whole-array memoryviews) aliased to their arrays."""
     buf = io.BytesIO()
-    _ViewPickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(obj)
+    # protocol 4, not 5: from protocol 5 an unpickled array rests on a memoryview of a bytearray,
+    # and a view rebuilt on it (np.ndarray(buffer=root)) does not have it as its base
+    _ViewPickler(buf, protocol=4).dump(obj)
     return buf.getvalue()
 
 
