@@ -92,14 +92,12 @@ def _np_sum(a):
 
 
 @kernel
-def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l):
-    """J of a normalised plan: ``ũᵀHũ + 2 gᵀũ + free`` plus the soft-limit penalty of the worst
-    violation of each of the ``n_rows`` constrained outputs over its ``n_steps`` steps (the
-    arithmetic of :meth:`DmpcController.cost`)."""
-    j = np.dot(plan, np.dot(h, plan)) + np.dot(2.0 * g, plan) + free
+def _penalty(plan, zu, z0, n_rows, n_steps, soft_q, soft_l):
+    """The soft-limit penalty ``ρ₂|s|² + 2ρ₁Σs`` of the worst violation ``s`` of each of the
+    ``n_rows`` constrained outputs ``z = z0 + Zu ũ`` over its ``n_steps`` steps."""
     z = z0 + np.dot(zu, plan)
     if -1.0 <= z.min() and z.max() <= 1.0:  # no soft limit violated (the usual case): s = 0
-        return j + 0.0
+        return 0.0
     s = np.empty(n_rows)
     for r in range(n_rows):
         worst = abs(z[r * n_steps])
@@ -108,7 +106,37 @@ def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l):
             if v > worst or math.isnan(v):
                 worst = v
         s[r] = max(0.0, worst - 1.0)
-    return j + (np.dot(soft_q * s, s) + 2.0 * soft_l * _np_sum(s))
+    return np.dot(soft_q * s, s) + 2.0 * soft_l * _np_sum(s)
+
+
+@kernel
+def _coord_cost(plan, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, row_first):
+    """J of a normalised plan: ``ũᵀHũ + 2 gᵀũ + free`` plus the soft-limit penalty
+    (:func:`_penalty`). ``row_first``: ``ũᵀH`` first, as :meth:`DmpcController.cost` sums it,
+    else ``Hũ`` first, as the coordination does (the same up to round-off, H being symmetric)."""
+    hu = np.dot(plan, h) if row_first else np.dot(h, plan)
+    j = np.dot(plan, hu) + np.dot(2.0 * g, plan) + free
+    return j + _penalty(plan, zu, z0, n_rows, n_steps, soft_q, soft_l)
+
+
+@kernel
+def _shift(plan, n_steps):
+    """The plans one period on: each corner's sequence one step earlier, zero at its end."""
+    out = np.zeros(plan.shape[0])
+    for i in range(0, plan.shape[0], n_steps):
+        for k in range(n_steps - 1):
+            out[i + k] = plan[i + k + 1]
+    return out
+
+
+@kernel
+def _forces(plan, n_steps, u_ref, u_max):
+    """Forces (M, N) N of a normalised corner-major plan, clipped to ``±u_max``."""
+    out = np.empty((plan.shape[0] // n_steps, n_steps))
+    for j in range(plan.shape[0]):
+        v = plan[j] * u_ref
+        out[j // n_steps, j % n_steps] = -u_max if v < -u_max else (u_max if v > u_max else v)
+    return out
 
 
 @kernel
@@ -126,11 +154,14 @@ def _coord_inputs(g, z0, h_off, z_off, u, nu, nr, qv, lv, uv):
 
 @kernel
 def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z0, free, n_rows,
-                n_steps, soft_q, soft_l, best, cand):  # fmt: skip
+                n_steps, soft_q, soft_l, best, cand, tol, more, h_off, z_off, qv, lv, uv):  # fmt: skip
     """The plans' move after the corners' QPs (OSQP's x in ``xv`` where ``okv``, else the current
     plan kept): ``cand = clip(ũ + α(ũ* − ũ) + β(ũ − ũ_prev))``, or the safe convex step
-    ``ũ + a_safe (ũ* − ũ)`` if that raises J. Returns ``(J(cand), max |cand − ũ|, mask)``, bit i
-    of ``mask`` set where corner i's x was not finite (then treated as failed)."""
+    ``ũ + a_safe (ũ* − ũ)`` if that raises J. Returns ``(J(cand), max |cand − ũ|, mask,
+    converged)``: bit i of ``mask`` set where corner i's x was not finite (then treated as
+    failed); converged when J fell by at most ``tol·|J(cand)|``. Unless converged, and if ``more``
+    iterations follow, the corners' next QP data from ``cand`` (:func:`_coord_inputs`): one
+    compiled call per iteration."""
     nu = n_steps
     not_finite = 0
     for i in range(xv.shape[0]):
@@ -150,17 +181,20 @@ def _coord_step(u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z
     for j in range(u.shape[0]):
         v = u[j] + alpha * (best[j] - u[j]) + beta * (u[j] - u_prev[j])
         cand[j] = -bound if v < -bound else (bound if v > bound else v)
-    j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+    j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, False)
     if j_c > j_u:
         for j in range(u.shape[0]):
             cand[j] = u[j] + a_safe * (best[j] - u[j])
-        j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l)
+        j_c = _coord_cost(cand, h, g, zu, z0, free, n_rows, n_steps, soft_q, soft_l, False)
     residual = 0.0
     for j in range(u.shape[0]):
         d = abs(cand[j] - u[j])
         if d > residual or math.isnan(d):
             residual = d
-    return j_c, residual, not_finite
+    converged = j_u - j_c <= tol * abs(j_c)  # the cost stopped falling
+    if more and not converged:
+        _coord_inputs(g, z0, h_off, z_off, cand, nu, n_rows // xv.shape[0] * nu, qv, lv, uv)
+    return j_c, residual, not_finite, converged
 
 
 class DmpcController:
@@ -260,31 +294,17 @@ class DmpcController:
     # -- cost -----------------------------------------------------------------------------------
     def cost(self, plan: np.ndarray, x0: np.ndarray, w: np.ndarray) -> float:
         """J of a normalised corner-major plan (eq. 32 normalised, with the soft penalties)."""
-        pb = self.problem
-        g = pb.gradient(x0, w)
-        return float(
-            plan @ pb.H @ plan
-            + 2 * g @ plan
-            + pb.free_cost(x0, w)
-            + self._penalty(plan, pb.constraint_offset(x0, w))
-        )
+        return self._cost(np.ascontiguousarray(plan, dtype=float), *self.problem.period_data(x0, w))
 
-    def _penalty(self, plan: np.ndarray, z0: np.ndarray) -> float:
-        pb = self.problem
-        z = z0 + pb.Zu @ plan
-        if -1.0 <= z.min() and z.max() <= 1.0:  # no soft limit violated (the usual case): s = 0
-            return 0.0
-        z = z.reshape(pb.M * pb.n_con, pb.N)
-        s = np.maximum(0.0, np.max(np.abs(z), axis=1) - 1.0)
-        return float(self.params.soft_quadratic * s @ s + 2 * self.params.soft_linear * s.sum())
+    def _cost(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> float:
+        """:meth:`cost` from the period's gradient ``g``, constraint offset ``z0`` and free cost."""
+        pb, prm = self.problem, self.params
+        soft = (float(prm.soft_quadratic), float(prm.soft_linear))
+        return float(_coord_cost(plan, pb.H, g, pb.Zu, z0, free, pb.M * pb.n_con, pb.N, *soft, True))
 
     # -- solving --------------------------------------------------------------------------------
     def _shifted(self) -> np.ndarray:
-        pb = self.problem
-        p = self.plan.reshape(pb.M, pb.N)
-        out = np.zeros_like(p)
-        out[:, :-1] = p[:, 1:]
-        return out.reshape(-1)
+        return _shift(self.plan, self.problem.N)
 
     def solve(
         self, x0: np.ndarray, w: np.ndarray, *, mode: str | None = None, iterations: int | None = None
@@ -296,34 +316,36 @@ class DmpcController:
         call. Updates the stored plan (used to warm-start and as the safe action) and returns it.
         """
         mode = mode or self.params.mode
+        if mode not in ("centralised", "distributed"):
+            raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
+        pb = self.problem
+        g, z0, free = pb.period_data(x0, w)  # once: both solvers and the result's cost use them
         start = self._shifted()
         if mode == "centralised":
-            sol = self._solve_centralised(x0, w, start)
-        elif mode == "distributed":
-            sol = self._solve_distributed(x0, w, start, iterations or int(self.params.coord_iterations))
+            sol = self._solve_centralised(g, z0, start)
         else:
-            raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
+            sol = self._solve_distributed(g, z0, free, start, iterations or int(self.params.coord_iterations))
         self.plan = sol
-        self.last = self._solution(sol, x0, w)
+        self.last = self._solution(sol, g, z0, free)
         return self.last
 
-    def _solution(self, plan: np.ndarray, x0, w) -> MpcSolution:
-        pb, it = self.problem, self._diag
-        forces = np.clip(plan.reshape(pb.M, pb.N) * self.params.u_ref, -self.params.u_max, self.params.u_max)
+    def _solution(self, plan: np.ndarray, g: np.ndarray, z0: np.ndarray, free: float) -> MpcSolution:
+        it = self._diag
+        forces = _forces(plan, self.problem.N, float(self.params.u_ref), float(self.params.u_max))
         return MpcSolution(
             u=forces[:, 0].copy(),
             plan=forces,
-            cost=self.cost(plan, x0, w),
+            cost=self._cost(plan, g, z0, free),
             iterations=it[0],
             residual=it[1],
             qp_iterations=it[2],
             failures=it[3],
         )
 
-    def _solve_centralised(self, x0, w, start) -> np.ndarray:
-        pb, qp = self.problem, self._central()
+    def _solve_centralised(self, g, z0, start) -> np.ndarray:
+        qp = self._central()
         qp.resume()
-        u, iters = qp.solve(pb.gradient(x0, w), pb.constraint_offset(x0, w))
+        u, iters = qp.solve(g, z0)
         failures = 0
         if u is None:
             u, failures = start, 1
@@ -331,7 +353,7 @@ class DmpcController:
         self._diag = (1, 0.0, iters, failures)
         return u
 
-    def _solve_distributed(self, x0, w, start, iterations: int) -> np.ndarray:
+    def _solve_distributed(self, g, z0, free, start, iterations: int) -> np.ndarray:
         """Relaxed Jacobi exchange with heavy-ball momentum and a monotone fallback.
 
         Each iteration, every corner minimises the global cost over its own sequence with the
@@ -343,24 +365,24 @@ class DmpcController:
         pb, qps = self.problem, self._corners()
         for qp in qps:
             qp.resume()
-        g = pb.gradient(x0, w)
-        z0 = pb.constraint_offset(x0, w)
-        free = pb.free_cost(x0, w)
-        u = start.copy()
+        u = start  # a fresh array (:meth:`_shifted`)
         u_prev = u.copy()
         cand = np.empty_like(u)
         best = np.empty_like(u)
+        h, zu, bound, n_rows, n_steps = pb.H, pb.Zu, pb.u_bound, pb.M * pb.n_con, pb.N
         alpha, beta, a_safe = self.relaxation, self.momentum, 1.0 / pb.M
         soft = (float(self.params.soft_quadratic), float(self.params.soft_linear))
-        xv, okv, nu, nr = self._xv, self._okv, pb.N, pb.n_con * pb.N
+        tol = float(self.params.coord_tol)
+        xv, okv, qv, lv, uv = self._xv, self._okv, self._qv, self._lv, self._uv
+        h_off, z_off = self._h_off, self._z_off
         failures = qp_iter = 0
         residual, done = 0.0, 0
-        j_u = _coord_cost(u, pb.H, g, pb.Zu, z0, free, pb.M * pb.n_con, pb.N, *soft)
+        j_u = _coord_cost(u, h, g, zu, z0, free, n_rows, n_steps, *soft, False)
+        # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
+        # trajectories, and through their effect on i's soft-constrained outputs
+        _coord_inputs(g, z0, h_off, z_off, u, n_steps, pb.n_con * n_steps, qv, lv, uv)
         for it in range(1, iterations + 1):
             done = it
-            # the others' plans enter corner i through H_ij ũ_j = Γ_iᵀ W (Γ_j ũ_j), their predicted
-            # trajectories, and through their effect on i's soft-constrained outputs
-            _coord_inputs(g, z0, self._h_off, self._z_off, u, nu, nr, self._qv, self._lv, self._uv)
             for i, qp in enumerate(qps):
                 x, n_it = qp.solve_prepared()
                 qp_iter += n_it
@@ -370,25 +392,21 @@ class DmpcController:
                 else:
                     xv[i] = x
                     okv[i] = 1.0
-            j_c, residual, not_finite = _coord_step(
-                u, u_prev, xv, okv, alpha, beta, a_safe, pb.u_bound, j_u, pb.H, g, pb.Zu, z0, free,
-                pb.M * pb.n_con, pb.N, *soft, best, cand,
+            j_c, residual, not_finite, converged = _coord_step(
+                u, u_prev, xv, okv, alpha, beta, a_safe, bound, j_u, h, g, zu, z0, free, n_rows,
+                n_steps, *soft, best, cand, tol, it < iterations, h_off, z_off, qv, lv, uv,
             )  # fmt: skip
             if not_finite:  # OSQP "solved" to a non-finite x: a failure, that corner keeps its plan
                 for i, qp in enumerate(qps):
                     if not_finite >> i & 1:
                         qp.restart()
                         failures += 1
-            decrease = j_u - j_c
             u_prev, u, cand, j_u = u, cand, u_prev, j_c
-            if decrease <= self.params.coord_tol * abs(j_c):  # converged: the cost stopped falling
+            if converged:
                 break
         self.qp_failures += failures
         self._diag = (done, residual, qp_iter, failures)
         return u
-
-    def _cost_fast(self, plan, g, z0, free) -> float:
-        return float(plan @ (self.problem.H @ plan) + 2 * g @ plan + free + self._penalty(plan, z0))
 
     def unconstrained_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """First move of the unconstrained MPC as a linear law, ``u = −Kx x0 − Kw w`` (N), from
@@ -440,11 +458,9 @@ class DmpcController:
         if not meas.is_finite():
             self.qp_failures += 1
             self.plan = self._shifted()
-            self.u_held = np.clip(
-                self.plan.reshape(self.problem.M, -1)[:, 0] * self.params.u_ref,
-                -self.params.u_max,
-                self.params.u_max,
-            )
+            self.u_held = _forces(
+                self.plan, self.problem.N, float(self.params.u_ref), float(self.params.u_max)
+            )[:, 0].copy()
             return self.u_held.copy()
         x0, w = self.vectors(meas)
         x0 = self.filter_state(x0, w)
