@@ -187,3 +187,22 @@ def test_reach_pipeline_keeps_failed_runs_out_and_writes_its_report(tmp_path, mo
         assert b["parameters"]["controller.ref_re"] == pytest.approx(1.5e-3 / rm.REF_SPAN)
     assert (tmp_path / "reach.png").stat().st_size > 10_000
     assert "| const_20, seed 2 (targets − 3) |" in (tmp_path / "reach.md").read_text()
+
+
+def test_band_rms_splits_a_sum_of_sines_by_frequency_and_keeps_parseval():
+    from benchmarks.study_pitch_seeds import BANDS, band_rms
+
+    dt, n = 1e-3, 9000  # 9 s: the const_20 window at 1 ms
+    t = np.arange(n) * dt
+    x = 2.0e-3 * np.sin(2 * np.pi * (1 / 3) * t) + 0.5e-3 * np.sin(2 * np.pi * 4.0 * t + 0.3)
+    low, high = band_rms(x, dt, (0.0, 1.2, 500.0))
+    assert low == pytest.approx(2.0e-3 / np.sqrt(2), rel=1e-9)  # whole periods: no leakage
+    assert high == pytest.approx(0.5e-3 / np.sqrt(2), rel=1e-9)
+    bands = band_rms(x, dt, BANDS)
+    assert np.sum(bands**2) == pytest.approx(np.mean(x**2), rel=1e-12)
+    assert bands[1] == pytest.approx(low, rel=1e-9) and bands[BANDS.index(3.0)] == pytest.approx(
+        high, rel=1e-9
+    )
+    # the Nyquist bin (odd sample count too) is counted once, in the last band
+    y = np.cos(np.pi * np.arange(9001))
+    assert np.sum(band_rms(y, dt, BANDS) ** 2) == pytest.approx(np.mean(y**2), rel=1e-12)
