@@ -144,6 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         "--samples", type=int, default=64, help="Sobol points besides the defaults (a power of 2)"
     )
     ap.add_argument("--rounds", type=int, default=2, help="coordinate-search rounds per table")
+    ap.add_argument("--step", type=float, default=0.125, help="first coordinate step (unit cube)")
+    ap.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
+    ap.add_argument("--compare", nargs="*", default=[], help="reach.json files drawn in the same figure")
+    ap.add_argument("--resume", default=None, help="reach.json of an earlier run: go on with its searches")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scheduler", default=None)
     ap.add_argument(
@@ -156,27 +160,41 @@ def main(argv: list[str] | None = None) -> int:
     central = (f"controller.centralised={str(args.controller == 'centralised').lower()}",)
     t0 = time.perf_counter()
 
-    passive_runs = tuner.sweep(
-        "reach-passive", "Passive", [{"vehicle.road_seed": s} for s in (1, *SEED_CHECK)], seed=None
-    )
-    passive = dict(zip((1, *SEED_CHECK), passive_runs, strict=True))
+    prev = json.loads(Path(args.resume).read_text()) if args.resume else None
+    if prev is None:
+        passive_runs = tuner.sweep(
+            "reach-passive", "Passive", [{"vehicle.road_seed": s} for s in (1, *SEED_CHECK)], seed=None
+        )
+        passive = dict(zip((1, *SEED_CHECK), passive_runs, strict=True))
+    else:
+        if prev["controller"] != args.controller:
+            raise SystemExit(f"{args.resume}: a {prev['controller']} report, not {args.controller}")
+        passive = {int(s): v for s, v in prev["passive"].items()}
 
     from scipy.stats import qmc
 
     cube = [encode_defaults(), *qmc.Sobol(len(DIMENSIONS), scramble=True, seed=5).random(args.samples)]
-    runs = tuner.sweep(
-        "reach-global", "SystemStructure", [decode(u) for u in cube], fixed=central, failures="skip"
-    )
-    points = [_point(u, r, passive[1]) for u, r in zip(cube, runs, strict=True)]
+    if prev is None:
+        runs = tuner.sweep(
+            "reach-global", "SystemStructure", [decode(u) for u in cube], fixed=central, failures="skip"
+        )
+        points = [_point(u, r, passive[1]) for u, r in zip(cube, runs, strict=True)]
+    else:
+        points = prev["points"]
 
-    best = {}
-    for scen in SCENARIOS:
-        scored = [(p, _score(p, scen)) for p in points]
-        start, m_start = max(scored, key=lambda x: x[1])
+    best = {} if prev is None else dict(prev["best"])
+    for scen in args.scenarios:
+        if prev is None:
+            start, m_start = max(((p, _score(p, scen)) for p in points), key=lambda x: x[1])
+            u0, step, done, log0 = start["u"], args.step, 0, []
+        else:  # go on where the previous search stopped
+            b = prev["best"][scen]
+            u0, m_start, log0, done = b["u"], b["worst_margin"], b["search"], len(b["search"])
+            step = log0[-1]["step"] if log0[-1]["improved"] else log0[-1]["step"] / 2.0
 
-        def evaluate(moves, r, scen=scen):
+        def evaluate(moves, r, scen=scen, done=done):
             res = tuner.sweep(
-                f"reach-{scen}-round{r + 1}",
+                f"reach-{scen}-round{done + r + 1}",
                 "SystemStructure",
                 [decode(v) for v in moves],
                 fixed=central,
@@ -187,7 +205,9 @@ def main(argv: list[str] | None = None) -> int:
             points.extend(new)
             return [_score(p, scen) for p in new]
 
-        u, m, log = coordinate_search(evaluate, start["u"], m_start, args.rounds)
+        u, m, log = coordinate_search(evaluate, u0, m_start, args.rounds, step=step)
+        for entry in log:
+            entry["round"] += done
         found = next(p for p in points if p["u"] == list(map(float, u)) and scen in p["reductions"])
         red = found["reductions"][scen]
         best[scen] = {
@@ -196,23 +216,29 @@ def main(argv: list[str] | None = None) -> int:
             "worst_margin": m,
             "binding": binding(red, scen),
             "reductions": red,
-            "global_best": m_start,
-            "search": log,
+            "global_best": m_start if prev is None else prev["best"][scen]["global_best"],
+            "search": log0 + log,
         }
 
     seeds = {}
     for s in SEED_CHECK:
-        design = cube[: SEED_DESIGN + 1] + [np.array(best[scen]["u"]) for scen in SCENARIOS]
-        res = tuner.sweep(
-            f"reach-seed{s}",
-            "SystemStructure",
-            [decode(u) for u in design],
-            seed=s,
-            fixed=central,
-            scenarios=("const_20",),
-            failures="skip",
+        old = [] if prev is None else prev["seeds"][str(s)]["points"]
+        design = cube[: SEED_DESIGN + 1] + [np.array(best[scen]["u"]) for scen in best]
+        design = [u for u in design if not any(p["u"] == list(map(float, u)) for p in old)]
+        res = (
+            tuner.sweep(
+                f"reach-seed{s}" + ("" if prev is None else f"-{len(old)}"),
+                "SystemStructure",
+                [decode(u) for u in design],
+                seed=s,
+                fixed=central,
+                scenarios=("const_20",),
+                failures="skip",
+            )
+            if design
+            else []
         )
-        pts = [_point(u, x, passive[s]) for u, x in zip(design, res, strict=True)]
+        pts = old + [_point(u, x, passive[s]) for u, x in zip(design, res, strict=True)]
         margins = [_score(p, "const_20", ROBUST_BAND) for p in pts]
         i = int(np.argmax(margins))
         seeds[s] = {
@@ -233,21 +259,23 @@ def main(argv: list[str] | None = None) -> int:
         "points": points,
         "best": best,
         "seeds": seeds,
-        "runs": tuner.runs,
-        "batches": tuner.batches,
-        "wall_s": round(time.perf_counter() - t0, 1),
+        "runs": tuner.runs + (prev["runs"] if prev else 0),
+        "batches": (prev["batches"] if prev else []) + tuner.batches,
+        "wall_s": round(time.perf_counter() - t0 + (prev["wall_s"] if prev else 0.0), 1),
     }
     tuned = None
     if args.tuned:
         tuned = json.loads(Path(args.tuned).read_text())["seeds"]["1"]["dmpc_red"]
     (out / "reach.json").write_text(json.dumps(report, indent=1, default=float))
-    write_report(report, out, tuned)
+    others = [json.loads(Path(f).read_text()) for f in args.compare]
+    write_report(report, out, tuned, others)
     print(f"wrote {out}/ (reach.json, reach.md, reach.png): {tuner.runs} runs, {report['wall_s']} s")
     return 0
 
 
-def write_report(report: dict, out: Path, tuned: dict | None = None) -> None:
-    """``reach.md`` and ``reach.png`` from a ``reach.json`` report."""
+def write_report(report: dict, out: Path, tuned: dict | None = None, others=()) -> None:
+    """``reach.md`` and ``reach.png`` from a ``reach.json`` report (``others``: more reports,
+    e.g. the other controller's, drawn in the same figure)."""
     lines = [
         f"# The {report['controller']} MPC's reach",
         "",
@@ -282,47 +310,85 @@ def write_report(report: dict, out: Path, tuned: dict | None = None) -> None:
         ),
         "",
     ]
+    lines += [
+        "Per metric, over every point of seed 1: the largest reduction among the points whose other "
+        "five meet their targets, and the best worst margin of the other five among the points "
+        "that meet this one's target.",
+        "",
+        "| table | metric | target | best with the other five met | best margin of the others with it met |",
+        "|---|---|---|---|---|",
+    ]
+    for scen in TARGETS:
+        reds = [p["reductions"][scen] for p in report["points"] if scen in p["reductions"]]
+        for k in KEYS:
+            with_others = [r[k] for r in reds if worst_margin(r, scen, skip=k) >= 0]
+            with_it = [worst_margin(r, scen, skip=k) for r in reds if r[k] >= TARGETS[scen][k]]
+            a = f"{max(with_others):+.1f}" if with_others else "none"
+            b = f"{max(with_it):+.1f}" if with_it else "none"
+            lines.append(f"| {scen} | {k} | {TARGETS[scen][k]:+.1f} | {a} | {b} |")
+    lines.append("")
     for scen, b in report["best"].items():
         lines.append(
             f"Best point, {scen}: "
             + ", ".join(f"{k.split('.')[1]} = {v:.4g}" for k, v in b["parameters"].items())
         )
     (out / "reach.md").write_text("\n".join(lines) + "\n")
-    plot_reach(report, out / "reach.png", tuned)
+    plot_reach([report, *others], out / "reach.png", tuned)
 
 
-def plot_reach(report: dict, path: Path, tuned: dict | None = None) -> None:
+def plot_reach(reports: list[dict], path: Path, tuned: dict | None = None) -> None:
     """Per table, one panel per metric: its reduction (x) against the worst margin of the other
-    five (y) over every evaluated point; the front joined; the target at (target, 0)."""
+    five (y) over every point each report evaluated, each report's front joined; the target at
+    (target, 0); the tuned DMPC (``tuned``: its reductions per scenario) as a square."""
     from orchestrator.plots import figure
 
-    fig = figure(figsize=(4.0 * len(KEYS), 3.8 * len(TARGETS)))
+    fig = figure(figsize=(3.6 * len(KEYS), 3.6 * len(TARGETS)))
     axes = fig.subplots(len(TARGETS), len(KEYS), squeeze=False)
+    styles = (("0.55", "C0"), ("#f2b279", "C1"))
     for row, scen in enumerate(TARGETS):
-        reds = [p["reductions"][scen] for p in report["points"] if scen in p["reductions"]]
         for col, k in enumerate(KEYS):
             ax = axes[row, col]
-            pts = np.array([[r[k], worst_margin(r, scen, skip=k)] for r in reds])
-            ok = pts[:, 1] > -60
-            ax.scatter(pts[ok, 0], pts[ok, 1], s=8, color="0.6")
-            front = pts[pareto_mask(pts)]
-            front = front[np.argsort(front[:, 0])]
-            ax.plot(front[:, 0], front[:, 1], "o-", ms=3, color="C0")
+            low, left, right = -5.0, TARGETS[scen][k] - 10.0, TARGETS[scen][k] + 10.0
+            for report, (dots, line) in zip(reports, styles, strict=False):
+                reds = [p["reductions"][scen] for p in report["points"] if scen in p["reductions"]]
+                pts = np.array([[r[k], worst_margin(r, scen, skip=k)] for r in reds])
+                ax.scatter(pts[:, 0], pts[:, 1], s=7, color=dots)
+                front = pts[pareto_mask(pts)]
+                front = front[np.argsort(front[:, 0])]
+                ax.plot(
+                    front[:, 0],
+                    front[:, 1],
+                    "o-",
+                    ms=3,
+                    lw=1.2,
+                    color=line,
+                    label=f"{report['controller']}: front",
+                )
+                low = min(low, np.percentile(pts[:, 1], 40))
+                left = min(left, np.percentile(pts[:, 0], 15) - 5.0)
+                right = max(right, pts[:, 0].max() + 5.0)
             if tuned is not None:
-                ax.plot(tuned[scen][k], worst_margin(tuned[scen], scen, skip=k), "s", color="C2", ms=7)
-            ax.plot(TARGETS[scen][k], 0.0, "*", color="C3", ms=13)
+                ax.plot(
+                    tuned[scen][k],
+                    worst_margin(tuned[scen], scen, skip=k),
+                    "s",
+                    color="C2",
+                    ms=7,
+                    label="tuned DMPC",
+                )
+            ax.plot(TARGETS[scen][k], 0.0, "*", color="C3", ms=13, label="paper's DMPC")
             ax.axvline(TARGETS[scen][k], color="C3", lw=0.7, ls=":")
             ax.axhline(0.0, color="C3", lw=0.7, ls=":")
             ax.set_xlabel(f"{LABELS[k].split(' (')[0]} reduction (%)", fontsize=8)
             if col == 0:
                 ax.set_ylabel(f"{scen}: worst margin of the other five (points)", fontsize=8)
             ax.grid(True, alpha=0.3)
-            lo = max(-40.0, min(pts[ok, 1].min(), -5.0))
-            ax.set_ylim(lo, max(5.0, pts[:, 1].max() + 2))
+            ax.set_ylim(max(-40.0, low), 5.0)
+            ax.set_xlim(left, right)
+    axes[0, 0].legend(fontsize=7, loc="lower left")
     fig.suptitle(
-        f"{report['controller'].capitalize()} MPC (every point a coupled co-simulation): a target is "
-        "reachable with the other five only if a point lies at or above-right of the star; "
-        "grey: points, blue: front, green: tuned DMPC",
+        "Every point a coupled co-simulation (EMC on, seed 1). A target is met together with the other "
+        "five only by a point at or above-right of the star",
         fontsize=9,
     )
     fig.tight_layout()

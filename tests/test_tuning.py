@@ -187,6 +187,17 @@ def test_reach_pipeline_keeps_failed_runs_out_and_writes_its_report(tmp_path, mo
         assert b["parameters"]["controller.ref_re"] == pytest.approx(1.5e-3 / rm.REF_SPAN)
     assert (tmp_path / "reach.png").stat().st_size > 10_000
     assert "| const_20, seed 2 (targets − 3) |" in (tmp_path / "reach.md").read_text()
+    # go on with one table's search: its log grows, the other's stays, runs add up
+    more = tmp_path / "more"
+    argv = ["--out", str(more), "--samples", "8", "--rounds", "1", "--scenarios", "const_20"]
+    first = str(tmp_path / "reach.json")
+    assert rm.main([*argv, "--resume", first, "--compare", first]) == 0
+    again = json.loads((more / "reach.json").read_text())
+    assert len(again["best"]["const_20"]["search"]) == len(report["best"]["const_20"]["search"]) + 1
+    assert again["best"]["accel_0_5"] == report["best"]["accel_0_5"]
+    assert again["runs"] > report["runs"] and len(again["points"]) > len(report["points"])
+    table = (more / "reach.md").read_text()
+    assert "| const_20 | re_rms | +5.0 |" in table and (more / "reach.png").stat().st_size > 10_000
 
 
 def test_band_rms_splits_a_sum_of_sines_by_frequency_and_keeps_parseval():
