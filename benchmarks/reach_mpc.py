@@ -52,6 +52,8 @@ __all__ = ["DIMENSIONS", "ROBUST_BAND", "decode", "main", "worst_margin", "bindi
 
 REFS = ("ref_acc", "ref_pitch", "ref_roll", "ref_sd", "ref_re", "ref_td", "ref_force")
 REF_SPAN = 8.0
+HORIZON = (6, 16)  # steps
+PERIOD_MS = (3, 8)  # whole milliseconds: the master's step
 #: name → how a unit coordinate maps to the FMU parameter
 DIMENSIONS = (*REFS, "fast_filter", "horizon", "period")
 ROBUST_BAND = 3.0  # points: the issue's "within 3 points on seeds 2 and 3"
@@ -71,9 +73,9 @@ def decode(u) -> dict[str, float | int]:
         elif name == "fast_filter":
             out["controller.fast_filter"] = float(x)
         elif name == "horizon":
-            out["controller.horizon"] = int(round(6 + 10 * x))
-        else:  # period: whole milliseconds, 3 … 8
-            out["controller.period"] = int(round(3 + 5 * x)) / 1000.0
+            out["controller.horizon"] = int(round(HORIZON[0] + (HORIZON[1] - HORIZON[0]) * x))
+        else:  # period, whole milliseconds
+            out["controller.period"] = int(round(PERIOD_MS[0] + (PERIOD_MS[1] - PERIOD_MS[0]) * x)) / 1000.0
     return out
 
 
@@ -81,8 +83,10 @@ def encode_defaults() -> np.ndarray:
     """The unit point closest to the DMPC's defaults (refs at the centre)."""
     u = np.full(len(DIMENSIONS), 0.5)
     u[DIMENSIONS.index("fast_filter")] = default_value("fast_filter")
-    u[DIMENSIONS.index("horizon")] = (default_value("horizon") - 6) / 10
-    u[DIMENSIONS.index("period")] = (1000 * default_value("period") - 3) / 5
+    u[DIMENSIONS.index("horizon")] = (default_value("horizon") - HORIZON[0]) / (HORIZON[1] - HORIZON[0])
+    u[DIMENSIONS.index("period")] = (1000 * default_value("period") - PERIOD_MS[0]) / (
+        PERIOD_MS[1] - PERIOD_MS[0]
+    )
     return u
 
 
