@@ -23,9 +23,12 @@ scenario uses the whole recording.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
+    import pandas as pd
 
 __all__ = [
     "CORNERS",

@@ -17,11 +17,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .errors import UserError
+
+if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
+    import pandas as pd
 
 __all__ = ["Observer", "write_parquet", "write_csv", "read_recording", "UNITS_KEY"]
 
@@ -126,6 +129,8 @@ class Observer:
 
     def to_dataframe(self) -> pd.DataFrame:
         """What was recorded so far (also after a failure)."""
+        import pandas as pd
+
         data = np.vstack(self._rows) if self._rows else np.zeros((0, len(self.signals or [])))
         df = pd.DataFrame(data, index=pd.Index(self._times, name="time", dtype=float), columns=self.signals)
         df.attrs[UNITS_KEY] = dict(self.units)
@@ -167,6 +172,8 @@ def read_recording(path: str | Path) -> pd.DataFrame:
         meta = table.schema.metadata or {}
         df.attrs[UNITS_KEY] = json.loads(meta.get(UNITS_KEY.encode(), b"{}"))
         return df
+    import pandas as pd
+
     df = pd.read_csv(path, index_col="time")
     units = path.with_suffix(".units.json")
     df.attrs[UNITS_KEY] = json.loads(units.read_text()) if units.exists() else {}

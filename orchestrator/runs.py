@@ -14,8 +14,7 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from . import metrics as met
 from .errors import RunInterrupted, SimulationError, UserError
@@ -25,6 +24,9 @@ from .manipulator import NoEmc, SetValues, ZohCoupling
 from .observer import Observer
 from .scenarios import SCENARIO_COMPONENT, scenario_binding, vehicle_scenario
 from .ssp import SspArchive, open_ssp, read_system
+
+if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_SSP",

@@ -268,3 +268,31 @@ def test_fmus_require_the_compiler():
     for name in ("VehicleRoad", "DpccDrive", "PmsmUef", "DmpcController", "PidController"):
         text = zipfile.ZipFile(built_fmu(name)).read("resources/requirements.txt").decode()
         assert "numba" in text and "llvmlite" in text, name
+
+
+FIRST_STEP_MODULES = textwrap.dedent(
+    """
+    import os, sys
+    from orchestrator import algorithm, runs
+    seen = {}
+    step = algorithm.GaussSeidel.macro_step
+    def first(self, *args):
+        step(self, *args)
+        seen.setdefault("heavy", sorted(m for m in ("pandas", "matplotlib") if m in sys.modules))
+    algorithm.GaussSeidel.macro_step = first
+    runs.run(sys.argv[1], scenario="const_20", stop_time=0.002)
+    print("HEAVY", ",".join(seen["heavy"]) or "-", flush=True)
+    os._exit(0)  # pythonfmu's exit-time teardown is unsafe (README)
+    """
+)
+
+
+def test_first_macro_step_without_pandas_or_matplotlib(tmp_path):
+    """Start-up: pandas (≈0.4 s to import) and matplotlib are for results, imported after the
+    stepping starts; a module that imports them at its top would show here."""
+    script = tmp_path / "first_step.py"
+    script.write_text(FIRST_STEP_MODULES)
+    cmd = [sys.executable, str(script), str(SSP_DIR / "IwmEv.ssp")]
+    proc = subprocess.run(cmd, cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "HEAVY -" in proc.stdout.splitlines(), proc.stdout
