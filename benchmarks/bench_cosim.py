@@ -12,7 +12,9 @@ interleaved in rounds so that machine load affects all alike:
   layer, the slave base's get/set.
 
 Marginal cost per macro step = wall time of macro steps 500..2500 / 2000 (start-up and the first
-steps excluded). Real-time factor = 1 ms / marginal cost.
+steps excluded). Real-time factor = 1 ms / marginal cost. ``python -m benchmarks.bench_cosim
+--per-unit`` adds one timed run of each of compiled and floor with every unit's push, step and
+pull timed (where the time above the floor goes).
 """
 
 from __future__ import annotations
@@ -84,41 +86,79 @@ def _mirror_ssp(folder: Path) -> Path:
     return unpacked
 
 
-def worker(ssp: str) -> None:
-    """Run the DMPC variant on const_20 and print the marginal wall time per macro step (JSON)."""
+def _timed(unit, totals: dict) -> None:
+    """Wrap a unit's push, step and pull with timers adding into ``totals[(name, phase)]``."""
+    for phase in ("push", "step", "pull"):
+        call = getattr(unit, phase)
+        key = (unit.slave.name, phase)
+        totals[key] = 0.0
+
+        def timed(*args, _call=call, _key=key):
+            start = time.perf_counter()
+            _call(*args)
+            totals[_key] += time.perf_counter() - start
+
+        setattr(unit, phase, timed)
+
+
+def worker(ssp: str, per_unit: bool = False) -> None:
+    """Run the DMPC variant on const_20 and print the marginal wall time per macro step (JSON);
+    ``per_unit``: also each unit's push, step and pull per macro step (the timers add to both)."""
     from orchestrator import metrics as met
     from orchestrator.observer import Observer
     from orchestrator.runs import prepared
 
-    stamps = {}
-
-    def progress(k, n, t):
-        if k in (FIRST, LAST):
-            stamps[k] = time.perf_counter()
+    stamps, totals = {}, {}
 
     with prepared(ssp, variant="SystemStructure", scenario="const_20", stop_time=LAST * H) as prep:
+
+        def progress(k, n, t):
+            if k in (FIRST, LAST):
+                stamps[k] = time.perf_counter()
+            if k == FIRST and per_unit:
+                for unit in prep.execution.units:
+                    _timed(unit, totals)
+
         observer = Observer(None, default=met.default_signals)
         prep.execution.run(LAST * H, observer=observer, progress=progress, progress_every=FIRST)
-    print(json.dumps({"step_s": (stamps[LAST] - stamps[FIRST]) / (LAST - FIRST)}), flush=True)
+    steps = LAST - FIRST
+    units = {f"{name}.{phase}": v / steps for (name, phase), v in totals.items()}
+    print(json.dumps({"step_s": (stamps[LAST] - stamps[FIRST]) / steps, "units": units}), flush=True)
     import os
 
     os._exit(0)  # pythonfmu's exit-time teardown is unsafe (README)
 
 
-def _measure(kind: str, ssp: Path) -> float:
+def _measure(kind: str, ssp: Path, per_unit: bool = False):
+    """The marginal seconds per macro step; with ``per_unit`` the worker's whole JSON."""
     import os
 
     env = {k: v for k, v in os.environ.items() if k != "IWM_COSIM_PURE"}
     if kind == "plain":
         env["IWM_COSIM_PURE"] = "1"
-    code = f"import benchmarks.bench_cosim as b; b.worker({str(ssp)!r})"
+    code = f"import benchmarks.bench_cosim as b; b.worker({str(ssp)!r}, {per_unit!r})"
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{kind} worker failed: {proc.stderr[-2000:]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])["step_s"]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    return result if per_unit else result["step_s"]
 
 
-def main(rounds: int = ROUNDS) -> dict[str, float]:
+def per_unit_table(mirror: Path) -> None:
+    """Each unit's push, step and pull per macro step, compiled against its mirror (one run each)."""
+    real, floor = _measure("compiled", SSP, True), _measure("floor", mirror, True)
+    print("per unit and macro step, µs (compiled / mirror; the timers add ≈1-2 µs per call):")
+    names = sorted({k.rsplit(".", 1)[0] for k in real["units"]})
+    for name in names:
+        us = {k: {ph: r["units"][f"{name}.{ph}"] * 1e6 for ph in ("push", "step", "pull")}
+              for k, r in (("real", real), ("floor", floor))}  # fmt: skip
+        cells = [f"{ph} {us['real'][ph]:6.1f} / {us['floor'][ph]:5.1f}" for ph in ("push", "step", "pull")]
+        print(f"  {name:12s} " + "   ".join(cells))
+    total = {k: sum(r["units"].values()) * 1e6 for k, r in (("real", real), ("floor", floor))}
+    print(f"  all units    {total['real']:.0f} / {total['floor']:.0f}")
+
+
+def main(rounds: int = ROUNDS, per_unit: bool = False) -> dict[str, float]:
     if not SSP.exists():
         print(f"{SSP} is missing: run `make ssp`")
         return {}
@@ -129,6 +169,8 @@ def main(rounds: int = ROUNDS) -> dict[str, float]:
         for _ in range(rounds):
             for kind in samples:
                 samples[kind].append(_measure(kind, mirror if kind == "floor" else SSP))
+        if per_unit:
+            per_unit_table(mirror)
     med = {k: statistics.median(v) for k, v in samples.items()}
     print(f"DMPC variant (10 instances), const_20, 1 ms macro steps; median of {rounds} interleaved rounds")
     for kind, label in (("plain", "plain Python (IWM_COSIM_PURE=1)"), ("compiled", "compiled"),
@@ -142,4 +184,10 @@ def main(rounds: int = ROUNDS) -> dict[str, float]:
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=ROUNDS)
+    parser.add_argument("--per-unit", action="store_true", help="also each unit's push/step/pull")
+    args = parser.parse_args()
+    main(args.rounds, args.per_unit)
