@@ -16,11 +16,16 @@ CONTAINER   := build/fmus/IwmEvSystem.fmu
 
 # The environment is pinned by requirements.lock (every package, every platform), used as pip
 # constraints, so that a new release elsewhere cannot turn CI red; `make lock` refreshes it.
+# ecospy's library needs Intel TBB, which the `tbb` wheel puts in $(VENV)/lib where the dynamic
+# linker does not look: a start-up hook (tests/site/) loads that copy when ecospy is imported.
+ECOS_TBB := tests/site/iwm_cosim_ecos_tbb.py tests/site/iwm-cosim-ecos-tbb.pth
+
 venv: $(STAMP)
-$(STAMP): pyproject.toml $(LOCK)
+$(STAMP): pyproject.toml $(LOCK) $(ECOS_TBB)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q pip==26.3.1
 	$(BIN)/python -m pip install -q -c $(LOCK) -e '.[test]'
+	cp $(ECOS_TBB) "$$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')"
 	touch $@
 
 lock:

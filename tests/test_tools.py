@@ -11,6 +11,7 @@ are compared per signal, scaled by the signal's largest magnitude in the referen
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import zipfile
@@ -25,12 +26,23 @@ from tool_runs import SIGNALS
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNNER = ROOT / "tests" / "tool_runs.py"
+README = (ROOT / "README.md").read_text()
 VARIANTS = ("SystemStructure", "Pid", "Passive")
 STOP = 1.0  # s
 # The perturbed case: another scenario and a heavier body, so a tool that drops a binding fails.
 SCENARIO, OVERRIDES = "const_10", ["vehicle.m_c=900"]
-STATES = [s for s in SIGNALS if s != "vehicle.az"]  # az depends directly on f_act_<c>
+FEEDTHROUGH = ["vehicle.az", "vehicle.rcf"]  # they depend directly on f_act_<c>
+STATES = [s for s in SIGNALS if s not in FEEDTHROUGH]
 MATCH = 1e-9  # the brief's bar: the same numbers up to round-off accumulated over 1000 steps
+# Ecos's feedthrough outputs against iwm-cosim Jacobi, as the README's tool table states them,
+# each within ECOS_TOLERANCE of itself (relative; the README says so beside the figures).
+ECOS_FEEDTHROUGH = {
+    ("Pid", "vehicle.az"): 0.023,
+    ("SystemStructure", "vehicle.az"): 0.035,
+    ("Pid", "vehicle.rcf"): 0.016,
+    ("SystemStructure", "vehicle.rcf"): 0.314,
+}
+ECOS_TOLERANCE = 0.03
 
 
 @pytest.fixture(scope="module")
@@ -104,6 +116,33 @@ def rel(a: np.ndarray, b: np.ndarray, signals=SIGNALS) -> dict[str, float]:
     return dict(zip(signals, (np.abs(a - b).max(axis=0) / scale).tolist(), strict=True))
 
 
+ECOS_TBB_CHECK = """
+import sys
+import ecospy.lib
+maps = [line.split()[-1] for line in open("/proc/self/maps") if "libtbb.so.12" in line]
+print(sys.prefix, ecospy.lib.EcosLib.version(), *sorted(set(maps)))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the TBB hook is for ecospy's Linux library")
+def test_ecos_loads_the_environments_tbb_whatever_the_system_has(tmp_path):
+    """ecospy's libecosc.so needs libtbb.so.12 and does not ship it: the `tbb` wheel's copy in the
+    environment is loaded when ecospy is imported (tests/site/), so no system TBB is needed. A
+    broken libtbb.so.12 first on LD_LIBRARY_PATH stands in for whatever the system has: the
+    linker would take it (and fail) if the environment's copy were not already loaded."""
+    decoy = tmp_path / "decoy"
+    decoy.mkdir()
+    (decoy / "libtbb.so.12").write_bytes(b"not a library")
+    env = dict(os.environ, LD_LIBRARY_PATH=str(decoy))
+    proc = subprocess.run(
+        [sys.executable, "-c", ECOS_TBB_CHECK], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    prefix, version, *loaded = proc.stdout.split()
+    assert version == "v0.7.2"
+    assert len(loaded) == 1 and Path(loaded[0]).parent == Path(prefix) / "lib", loaded
+
+
 def test_the_export_runs_in_iwm_cosim_as_the_original_with_its_options(ssp, exported):
     """The exported archive carries the variant's bindings, the scenario and the overrides."""
     a = ours(exported["Passive"], "SystemStructure", perturbed=False)
@@ -132,17 +171,31 @@ def test_libcosim_runs_a_variant_ssd_of_the_shipped_archive(ssp, tmp_path):
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_ecos_with_parameter_set_export_matches_iwm_cosim_jacobi(variant, ssp, exported, tmp_path):
     """Ecos with ``init(parameter_set="export")``: every exported set applied; the states are
-    iwm-cosim's Jacobi numbers. ``az`` (direct feedthrough from ``f_act_<c>``) is read before
-    Ecos passes the step's new controller forces, so with a controller it differs."""
+    iwm-cosim's Jacobi numbers. ``az`` and ``rcf`` (direct feedthrough from ``f_act_<c>``) are
+    read before Ecos passes the step's new controller forces, so with a controller they differ,
+    by the README's figures."""
     got = run_tool("ecos", exported[variant], STOP, tmp_path, parameter_set="export")
     ref = ours(ssp, variant)
     errors = rel(got, ref, STATES)
     assert max(errors.values()) < MATCH, errors
-    az = rel(got, ref, ["vehicle.az"])["vehicle.az"]
-    if variant == "Passive":
-        assert az < MATCH
-    else:
-        assert 0.01 < az < 0.15, az  # README: 2.0 % (PID), 6.5 % (DMPC)
+    off = rel(got, ref, FEEDTHROUGH)
+    for signal in FEEDTHROUGH:
+        if variant == "Passive":
+            assert off[signal] < MATCH, off
+        else:
+            stated = ECOS_FEEDTHROUGH[variant, signal]
+            assert off[signal] == pytest.approx(stated, rel=ECOS_TOLERANCE), (signal, off)
+
+
+def test_the_readme_states_ecos_feedthrough_figures_as_asserted():
+    row = next(ln for ln in README.splitlines() if ln.startswith("| against iwm-cosim Jacobi"))
+    f = {key: f"{100 * value:.1f} %" for key, value in ECOS_FEEDTHROUGH.items()}
+    stated = (
+        f"`az` {f['Pid', 'vehicle.az']} (PID), {f['SystemStructure', 'vehicle.az']} (DMPC), "
+        f"`rcf` {f['Pid', 'vehicle.rcf']} (PID), {f['SystemStructure', 'vehicle.rcf']} (DMPC) off "
+        f"(±{100 * ECOS_TOLERANCE:.0f} % of each figure"
+    )
+    assert stated in row, (stated, row)
 
 
 def test_ecos_without_the_named_set_applies_no_binding(ssp, exported, tmp_path):

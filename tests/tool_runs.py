@@ -15,8 +15,16 @@ import numpy as np
 
 __all__ = ["SIGNALS", "libcosim", "ecos", "fmpy"]
 
-#: vehicle outputs compared (state outputs; ``az`` also depends directly on ``f_act_<c>``)
-SIGNALS = ["vehicle.az", "vehicle.ecc_fl", "vehicle.ecc_rr", "vehicle.zc", "vehicle.roll", "vehicle.pitch"]
+#: vehicle outputs compared (state outputs; ``az`` and ``rcf`` also depend directly on ``f_act_<c>``)
+SIGNALS = [
+    "vehicle.az",
+    "vehicle.rcf",
+    "vehicle.ecc_fl",
+    "vehicle.ecc_rr",
+    "vehicle.zc",
+    "vehicle.roll",
+    "vehicle.pitch",
+]
 
 
 def libcosim(ssp: str, stop: float, step: float | None = None, signals: list[str] = SIGNALS) -> np.ndarray:

@@ -1,0 +1,157 @@
+"""The README's results, as it states them: Tables 1 and 2 (seed 1) re-run and every figure of the
+README's table held to its printed precision, the sentence on DMPC against PID and the paper,
+and the sentence on road seeds 1-10 held to what ``benchmarks.study_table_seeds`` checks."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from benchmarks.study_table_seeds import _BVA_0_5, _PITCH_20, BVA_MARGIN, README_CLAIM, cells, seed_tables
+from orchestrator.findings import PAPER_MIN_REDUCTION
+from orchestrator.report import DISPLAY, PAPER_TABLE_1, PAPER_TABLE_2
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+TDL_TARGET = -10.0  # % reduction
+SCENARIO = {"20 m/s": "const_20", "0–5 m/s": "accel_0_5"}
+PAPER = {"const_20": PAPER_TABLE_2, "accel_0_5": PAPER_TABLE_1}
+KEYS = {
+    "body acceleration RMS": ["bva_rms"],
+    "suspension deflection": ["sd_rms"],
+    "roll / pitch": ["roll_rms", "pitch_rms"],
+    "relative eccentricity": ["re_rms"],
+}
+
+
+def _numbers(cell: str) -> list[str]:
+    """The figures of a cell as printed (signs as ASCII), in order."""
+    return re.findall(r"[+−-]?\d+\.\d+", cell.replace("**", ""))
+
+
+def _value(text: str) -> float:
+    return float(text.replace("−", "-"))
+
+
+def _half_unit(text: str) -> float:
+    """Half a unit in the last printed digit: the rounding a printed figure allows."""
+    return 0.5 * 10.0 ** -len(text.split(".")[1])
+
+
+def readme_table() -> list[tuple[str, str, list[str], list[str], list[str], list[str]]]:
+    """Rows of the README's Tables 1-2: (scenario, metric keys, passive, PID, DMPC, paper)."""
+    start = README.index("| | passive | PID | DMPC | paper: PID / DMPC |")
+    rows = []
+    for line in README[start:].splitlines()[2:]:
+        if not line.startswith("|"):
+            break
+        label, passive, pid, dmpc, paper = (c.strip() for c in line.strip("|").split("|"))
+        where, what = label.split(": ", 1)
+        rows.append((SCENARIO[where], KEYS[what], *map(_numbers, (passive, pid, dmpc, paper))))
+    return rows
+
+
+def test_the_readme_table_has_every_figure_of_the_two_tables():
+    rows = readme_table()
+    assert sorted((s, k) for s, keys, *_ in rows for k in keys) == sorted(
+        (s, k) for s in SCENARIO.values() for k in ("bva_rms", "sd_rms", "roll_rms", "pitch_rms", "re_rms")
+    )
+    for scenario, keys, passive, pid, dmpc, paper in rows:
+        assert len(passive) == len(pid) == len(dmpc) == len(keys) and len(paper) == 2 * len(keys)
+        for i, key in enumerate(keys):  # the paper's columns: its PID and DMPC reductions
+            p0, p1, p2 = PAPER[scenario][key]
+            for text, ref in ((paper[2 * i], p1), (paper[2 * i + 1], p2)):
+                assert _value(text) == pytest.approx(100 * (ref - p0) / p0, abs=_half_unit(text)), (key, text)
+
+
+@pytest.fixture(scope="module")
+def seed_1():
+    """Tables 1 and 2 of the default road (seed 1), by scenario: six whole runs, one worker."""
+    return seed_tables(None, (1,), workers=1)[1]
+
+
+@pytest.mark.slow
+def test_the_readme_tables_are_the_runs(seed_1):
+    """Every figure of the README's table, re-run: passive in the table's unit and the PID and
+    DMPC changes against passive (%), each within the rounding of its printed digits."""
+    by_key = {(s, r["key"]): r for s, t in seed_1.items() for r in t}
+    for scenario, keys, passive, pid, dmpc, _ in readme_table():
+        for i, key in enumerate(keys):
+            row = by_key[scenario, key]
+            assert row["passive"] == pytest.approx(_value(passive[i]), abs=_half_unit(passive[i])), (key, row)
+            for text, name in ((pid[i], "PID"), (dmpc[i], "DMPC")):
+                change = -row[f"{name}_decrease_pct"]
+                assert change == pytest.approx(_value(text), abs=_half_unit(text)), (
+                    scenario,
+                    key,
+                    name,
+                    change,
+                )
+
+
+@pytest.mark.slow
+def test_the_readme_sentences_on_dmpc_against_pid_and_the_paper_are_the_runs(seed_1):
+    text = " ".join(README.split())
+    c = cells(seed_1)
+    assert c["missed"] == README_CLAIM[1] == []  # beats PID on every metric, never worse than passive
+    d, p = c["decrease"][_BVA_0_5]
+    margin = re.search(r"0–5 m/s body acceleration by (\d+\.\d+) points\)", text).group(1)
+    assert d - p == pytest.approx(float(margin), abs=_half_unit(margin))
+    reached = {
+        (s, k): c["decrease"][s, k][0] >= goal
+        for s, g in PAPER_MIN_REDUCTION.items()
+        for k, goal in g.items()
+    }
+    # the tyre load's target, as in the tuning (docs/model.md §10a): no more than 10 % worse
+    tdl = {s: c["decrease"][s, "tdl_rms"][0] >= TDL_TARGET for s in PAPER_MIN_REDUCTION}
+    n = sum(reached.values()) + sum(tdl.values())
+    assert f"DMPC reaches {n} of the paper's 12 reductions" in text
+    short = {
+        (s, k): g - c["decrease"][s, k][0]
+        for (s, k), ok in reached.items()
+        if not ok
+        for g in [PAPER_MIN_REDUCTION[s][k]]
+    }
+    for (scenario, key), stated in (
+        (
+            ("const_20", "sd_rms"),
+            re.search(r"suspension deflection misses by (\d+\.\d) points", text).group(1),
+        ),
+        (("const_20", "re_rms"), re.search(r"eccentricity by (\d+\.\d)", text).group(1)),
+    ):
+        assert short[scenario, key] == pytest.approx(float(stated), abs=_half_unit(stated)), (key, short)
+    assert "(body acceleration and eccentricity miss by about 10 points each)" in text
+    about = [short["accel_0_5", "bva_rms"], short["accel_0_5", "re_rms"]]
+    assert all(9.5 <= x < 10.5 for x in about), about  # "about 10": 10 to the nearest point
+    assert sorted(short) == [
+        ("accel_0_5", "bva_rms"),
+        ("accel_0_5", "re_rms"),
+        ("const_20", "re_rms"),
+        ("const_20", "sd_rms"),
+    ]
+    assert DISPLAY["sd_rms"][1] == "cm" and DISPLAY["re_rms"][1] == "mm"  # the table's units
+
+
+def test_the_readme_sentence_on_road_seeds_is_the_studys_claim():
+    """``python -m benchmarks.study_table_seeds`` fails when its runs leave README_CLAIM; this holds
+    the README's sentence to README_CLAIM."""
+    text = " ".join(README.split())
+
+    def listed(seeds):
+        seeds = [str(s) for s in seeds]
+        return ", ".join(seeds[:-1]) + " and " + seeds[-1] if len(seeds) > 1 else seeds[0]
+
+    every = [s for s, missed in README_CLAIM.items() if not missed]
+    bva = [s for s, missed in README_CLAIM.items() if missed == [_BVA_0_5]]
+    pitch = [s for s, missed in README_CLAIM.items() if missed == [_PITCH_20]]
+    assert sorted(every + bva + pitch) == sorted(README_CLAIM)  # no seed misses anything else
+    assert f"road seeds {min(README_CLAIM)}–{max(README_CLAIM)}" in text
+    assert f"beats PID on all 12 cells on seeds {listed(every)};" in text
+    assert (
+        f"on seeds {listed(bva)} the PID has the better 0–5 m/s body acceleration "
+        f"(by less than {BVA_MARGIN:g} points)" in text
+    )
+    assert f"on seed {listed(pitch)} the better 20 m/s pitch" in text
+    assert "DMPC is never worse than passive on any seed" in text
