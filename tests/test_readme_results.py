@@ -155,3 +155,95 @@ def test_the_readme_sentence_on_road_seeds_is_the_studys_claim():
     )
     assert f"on seed {listed(pitch)} the better 20 m/s pitch" in text
     assert "DMPC is never worse than passive on any seed" in text
+
+
+@pytest.fixture(scope="module")
+def passive_emc():
+    """Passive with and without the EMC in every scenario of the study (26 whole runs, two worker
+    processes), as the paper study keys them."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from orchestrator import findings as F
+    from orchestrator.study import Job, _run_job
+
+    jobs = [
+        Job("Passive", n, emc) for n in (*F.CONST, *F.ACCEL, *F.DECEL, "fishhook_20") for emc in (True, False)
+    ]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        done = list(pool.map(_run_job, [None] * len(jobs), jobs))
+    assert all(r["status"] == "ok" for r in done), [
+        (j.key, r["error"]) for j, r in zip(jobs, done, strict=True) if r["error"]
+    ]
+    return {j.key: r for j, r in zip(jobs, done, strict=True)}
+
+
+def _figure(pattern: str) -> str:
+    found = re.search(pattern, " ".join(README.split()))
+    assert found, pattern
+    return found.group(1)
+
+
+@pytest.mark.slow
+def test_the_readme_emc_findings_are_the_runs(passive_emc):
+    """The findings paragraph and the EMC sentence of the README (passive, seed 1): each figure
+    within the rounding of its printed digits, each verdict as the study's findings give it."""
+    from orchestrator import findings as F
+
+    change = {n: F._change(passive_emc, n) for n in (*F.CONST, *F.ACCEL, *F.DECEL, "fishhook_20")}
+
+    def ratio(n, key):
+        return 1 + change[n][0][key] / 100
+
+    def near(value, text):
+        assert value == pytest.approx(float(text), abs=_half_unit(text) if "." in text else 0.5), (
+            value,
+            text,
+        )
+
+    # "multiplies the eccentricity and the UEF by 2.4-2.5 at every constant speed"
+    lo, hi = _figure(r"UEF by (\d\.\d–\d\.\d) at every constant speed").split("–")
+    ratios = [ratio(n, k) for n in F.CONST for k in ("re_rms", "uef_rms")]
+    near(min(ratios), lo)
+    near(max(ratios), hi)
+    others = [
+        abs(change[n][0][k])
+        for n in F.CONST
+        for k in ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms")
+    ]
+    near(max(others), _figure(r"other metrics move by at most (\d\.\d) %"))
+    tdl = _figure(r"the tyre load (\d) % lower with it")
+    for n in F.CONST:
+        near(-change[n][0]["tdl_rms"], tdl)
+    # 0-5 m/s and 5-0 m/s: "RE ×3.8 and ×4.0, body acceleration +16 % and +12 %", the peak time
+    re_a, re_d = _figure(r"\(RE ×(\d\.\d and ×\d\.\d), body").split(" and ×")
+    near(ratio("accel_0_5", "re_rms"), re_a)
+    near(ratio("decel_5_0", "re_rms"), re_d)
+    bva_a, bva_d = _figure(r"body acceleration \+(\d+ % and \+\d+) %, below").split(" % and +")
+    near(change["accel_0_5"][0]["bva_rms"], bva_a)
+    near(change["decel_5_0"][0]["bva_rms"], bva_d)
+    for group, worst in ((F.ACCEL, "accel_0_5"), (F.DECEL, "decel_5_0")):  # "the EMC's effect is largest"
+        for key in ("re_rms", "bva_rms"):
+            assert max(group, key=lambda n: change[n][0][key]) == worst, (group, key)
+    near(
+        F._peak_time(passive_emc["accel_0_5_Passive_emc_on"]), _figure(r"the resonance peaks at (\d\.\d\d) s")
+    )
+    # fishhook: "the lateral metrics move by less than 0.5 % but body acceleration does not rise"
+    lateral = [abs(change["fishhook_20"][0][k]) for k in ("yaw_rate_rms", "sideslip_rms", "rcf_rms")]
+    assert max(lateral) < float(_figure(r"the lateral metrics move by less than (\d\.\d) %")), lateral
+    assert change["fishhook_20"][0]["bva_rms"] <= 0
+    # "multiplies the eccentricity by 2.5 at 20 m/s (0.071 → 0.179 mm) and by 3.8 in the 0–5 m/s"
+    near(ratio("const_20", "re_rms"), _figure(r"multiplies the eccentricity by (\d\.\d) at 20 m/s"))
+    off, on = _figure(r"at 20 m/s \((\d\.\d+ → \d\.\d+) mm\)").split(" → ")
+    near(1e3 * change["const_20"][2]["re_rms"], off)
+    near(1e3 * change["const_20"][1]["re_rms"], on)
+    near(ratio("accel_0_5", "re_rms"), _figure(r"at 20 m/s \(\S+ → \S+ mm\) and by (\d\.\d) in the 0–5"))
+    near(
+        change["const_20"][0]["bva_rms"],
+        _figure(r"at 20 m/s \((−\d\.\d) % body acceleration\)").replace("−", "-"),
+    )
+    # the verdicts the paragraph gives, in its order (one for the acceleration and deceleration)
+    got = [r["verdict"] for r in F.findings(passive_emc, [], [])][:6]
+    stated = re.findall(
+        r"\((holds|partly|does not hold)\)", _figure(r"The findings, with the defaults (.*?) DMPC beats")
+    )
+    assert stated == [*got[:3], got[3], got[5]] and got[3] == got[4], (stated, got)

@@ -240,7 +240,7 @@ def test_fmpy_runs_passive_with_the_exported_parameter_set_but_starts_from_zero(
     applied = rel(got, ours(ssp, "Passive", stop=0.3))
     unapplied = rel(got, ours(ssp, "Passive", perturbed=False, stop=0.3))
     assert applied["vehicle.roll"] < unapplied["vehicle.roll"] / 5, (applied, unapplied)
-    assert max(applied.values()) > 1.0, applied  # O(1) off: the zero start (README: pitch ≈27×)
+    assert max(applied.values()) > 1.0, applied  # O(1) off: the zero start (README: more than its own scale)
 
 
 @pytest.mark.parametrize("variant", ["SystemStructure", "Pid"])
@@ -370,3 +370,34 @@ def test_ecos_goes_on_after_an_fmu_fails_and_libcosim_stops(probes, tmp_path):
     assert np.allclose(got[3:, 0], OFFSET + 1e-3 * np.arange(4, 7))  # src goes on
     failed = tool("libcosim", probes["failing"], 0.006, tmp_path, **kw)
     assert failed.returncode == 3 and "step 4 failed" in failed.stderr, failed.stderr[-2000:]
+
+
+def test_fmpy_sets_a_false_boolean_of_a_parameter_set_true(tmp_path):
+    """README: "fmpy 0.3.32 sets every Boolean true" (so the export leaves false Booleans out):
+    ``read_ssv`` keeps the literal, and ``set_value`` passes ``literal != 0.0``."""
+    from types import SimpleNamespace
+
+    from fmpy.ssp.simulation import set_value
+    from fmpy.ssp.ssd import read_ssv
+
+    ssv = tmp_path / "flags.ssv"
+    ssv.write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+        'version="1.0" name="flags"><ssv:Parameters>'
+        '<ssv:Parameter name="c.off"><ssv:Boolean value="false"/></ssv:Parameter>'
+        '<ssv:Parameter name="c.on"><ssv:Boolean value="true"/></ssv:Parameter>'
+        "</ssv:Parameters></ssv:ParameterSet>"
+    )
+    calls = []
+    fmu = SimpleNamespace(setBoolean=lambda vr, values: calls.append((vr, values)))
+    component = SimpleNamespace(
+        fmu=fmu,
+        variables={
+            "off": SimpleNamespace(valueReference=1, type="Boolean"),
+            "on": SimpleNamespace(valueReference=2, type="Boolean"),
+        },
+    )
+    for p in read_ssv(str(ssv)).parameters:
+        set_value(component, p.name.split(".", 1)[1], p.value)
+    assert calls == [([1], [True]), ([2], [True])]
