@@ -18,21 +18,31 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-__all__ = ["BVA_MARGIN", "README_CLAIM", "cells", "main", "parse_seeds", "seed_tables"]
+__all__ = [
+    "BVA_0_5",
+    "BVA_MARGIN",
+    "PITCH_20",
+    "README_CLAIM",
+    "cells",
+    "main",
+    "parse_seeds",
+    "seed_tables",
+    "stale",
+]
 
-_BVA_0_5, _PITCH_20 = ("accel_0_5", "bva_rms"), ("const_20", "pitch_rms")
+BVA_0_5, PITCH_20 = ("accel_0_5", "bva_rms"), ("const_20", "pitch_rms")
 #: what README.md says of road seeds 1-10: per seed, the cells of Tables 1-2 where DMPC does not
 #: both reduce against passive and beat PID (none: all 12 met)
 README_CLAIM = {
     1: [],
     2: [],
-    3: [_BVA_0_5],
+    3: [BVA_0_5],
     4: [],
-    5: [_BVA_0_5],
-    6: [_PITCH_20],
-    7: [_BVA_0_5],
-    8: [_BVA_0_5],
-    9: [_BVA_0_5],
+    5: [BVA_0_5],
+    6: [PITCH_20],
+    7: [BVA_0_5],
+    8: [BVA_0_5],
+    9: [BVA_0_5],
     10: [],
 }
 #: points by which PID's 0-5 m/s body-acceleration reduction beats DMPC's where it does (README)
@@ -85,6 +95,23 @@ def cells(tables: dict[str, list[dict]]) -> dict:
     return {"decrease": rows, "missed": missed}
 
 
+def stale(tables: dict[int, dict[str, list[dict]]]) -> dict[int, tuple]:
+    """The seeds whose runs leave what the README says of them (:data:`README_CLAIM`, the
+    :data:`BVA_MARGIN`, never worse than passive): seed -> (measured, claimed)."""
+    out = {}
+    for seed, t in tables.items():
+        c = cells(t)
+        d, p = c["decrease"][BVA_0_5]
+        worse = [k for k, (dmpc, _) in c["decrease"].items() if dmpc <= 0]
+        if seed in README_CLAIM and c["missed"] != README_CLAIM[seed]:
+            out[seed] = (c["missed"], README_CLAIM[seed])
+        elif p - d >= BVA_MARGIN:
+            out[seed] = (f"0-5 m/s bva: PID ahead by {p - d:.2f} points", f"< {BVA_MARGIN}")
+        elif worse:
+            out[seed] = (f"DMPC worse than passive on {worse}", "never worse than passive")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m benchmarks.study_table_seeds", description=__doc__.split("\n\n")[0]
@@ -122,20 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "table_seeds.md").write_text("\n".join(lines) + "\n")
     (out / "table_seeds.json").write_text(json.dumps({"seeds": summary}, indent=1))
     print("\n".join(lines))
-    stale = {
-        seed: (c["missed"], README_CLAIM[seed])
-        for seed, c in ((seed, cells(t)) for seed, t in tables.items())
-        if seed in README_CLAIM and c["missed"] != README_CLAIM[seed]
-    }
-    for seed, t in tables.items():
-        d, p = cells(t)["decrease"][_BVA_0_5]
-        if p - d >= BVA_MARGIN:
-            stale[seed] = (f"0-5 m/s bva: PID ahead by {p - d:.2f} points", f"< {BVA_MARGIN}")
-        worse = [k for k, (dmpc, _) in cells(t)["decrease"].items() if dmpc <= 0]
-        if worse:
-            stale[seed] = (f"DMPC worse than passive on {worse}", "never worse than passive")
-    if stale:
-        print(f"README_CLAIM is stale (seed: measured, claimed): {stale}")
+    stale_seeds = stale(tables)
+    if stale_seeds:
+        print(f"README_CLAIM is stale (seed: measured, claimed): {stale_seeds}")
         return 1
     return 0
 

@@ -9,15 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.study_table_seeds import _BVA_0_5, _PITCH_20, BVA_MARGIN, README_CLAIM, cells, seed_tables
-from orchestrator.findings import PAPER_MIN_REDUCTION
-from orchestrator.report import DISPLAY, PAPER_TABLE_1, PAPER_TABLE_2
+from benchmarks.study_controllers import PAPER, TARGETS
+from benchmarks.study_table_seeds import BVA_0_5, BVA_MARGIN, PITCH_20, README_CLAIM, cells, seed_tables
+from orchestrator.report import DISPLAY
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
-TDL_TARGET = -10.0  # % reduction
+TEXT = " ".join(README.split())  # the README's prose with its line breaks undone
 SCENARIO = {"20 m/s": "const_20", "0–5 m/s": "accel_0_5"}
-PAPER = {"const_20": PAPER_TABLE_2, "accel_0_5": PAPER_TABLE_1}
 KEYS = {
     "body acceleration RMS": ["bva_rms"],
     "suspension deflection": ["sd_rms"],
@@ -93,27 +92,17 @@ def test_the_readme_tables_are_the_runs(seed_1):
 
 @pytest.mark.slow
 def test_the_readme_sentences_on_dmpc_against_pid_and_the_paper_are_the_runs(seed_1):
-    text = " ".join(README.split())
+    text = TEXT
     c = cells(seed_1)
     assert c["missed"] == README_CLAIM[1] == []  # beats PID on every metric, never worse than passive
-    d, p = c["decrease"][_BVA_0_5]
+    d, p = c["decrease"][BVA_0_5]
     margin = re.search(r"0–5 m/s body acceleration by (\d+\.\d+) points\)", text).group(1)
     assert d - p == pytest.approx(float(margin), abs=_half_unit(margin))
-    reached = {
-        (s, k): c["decrease"][s, k][0] >= goal
-        for s, g in PAPER_MIN_REDUCTION.items()
-        for k, goal in g.items()
-    }
-    # the tyre load's target, as in the tuning (docs/model.md §10a): no more than 10 % worse
-    tdl = {s: c["decrease"][s, "tdl_rms"][0] >= TDL_TARGET for s in PAPER_MIN_REDUCTION}
-    n = sum(reached.values()) + sum(tdl.values())
-    assert f"DMPC reaches {n} of the paper's 12 reductions" in text
-    short = {
-        (s, k): g - c["decrease"][s, k][0]
-        for (s, k), ok in reached.items()
-        if not ok
-        for g in [PAPER_MIN_REDUCTION[s][k]]
-    }
+    # the 12 targets of the tuning: the paper's DMPC reductions, the tyre load no more than 10 % worse
+    short = {(s, k): goal - c["decrease"][s, k][0] for s, g in TARGETS.items() for k, goal in g.items()}
+    n = sum(x <= 0 for x in short.values())
+    assert f"DMPC reaches {n} of the paper's {len(short)} reductions" in text
+    short = {key: x for key, x in short.items() if x > 0}
     for (scenario, key), stated in (
         (
             ("const_20", "sd_rms"),
@@ -137,15 +126,15 @@ def test_the_readme_sentences_on_dmpc_against_pid_and_the_paper_are_the_runs(see
 def test_the_readme_sentence_on_road_seeds_is_the_studys_claim():
     """``python -m benchmarks.study_table_seeds`` fails when its runs leave README_CLAIM; this holds
     the README's sentence to README_CLAIM."""
-    text = " ".join(README.split())
+    text = TEXT
 
     def listed(seeds):
         seeds = [str(s) for s in seeds]
         return ", ".join(seeds[:-1]) + " and " + seeds[-1] if len(seeds) > 1 else seeds[0]
 
     every = [s for s, missed in README_CLAIM.items() if not missed]
-    bva = [s for s, missed in README_CLAIM.items() if missed == [_BVA_0_5]]
-    pitch = [s for s, missed in README_CLAIM.items() if missed == [_PITCH_20]]
+    bva = [s for s, missed in README_CLAIM.items() if missed == [BVA_0_5]]
+    pitch = [s for s, missed in README_CLAIM.items() if missed == [PITCH_20]]
     assert sorted(every + bva + pitch) == sorted(README_CLAIM)  # no seed misses anything else
     assert f"road seeds {min(README_CLAIM)}–{max(README_CLAIM)}" in text
     assert f"beats PID on all 12 cells on seeds {listed(every)};" in text
@@ -178,7 +167,7 @@ def passive_emc():
 
 
 def _figure(pattern: str) -> str:
-    found = re.search(pattern, " ".join(README.split()))
+    found = re.search(pattern, TEXT)
     assert found, pattern
     return found.group(1)
 
@@ -195,7 +184,7 @@ def test_the_readme_emc_findings_are_the_runs(passive_emc):
         return 1 + change[n][0][key] / 100
 
     def near(value, text):
-        assert value == pytest.approx(float(text), abs=_half_unit(text) if "." in text else 0.5), (
+        assert value == pytest.approx(_value(text), abs=_half_unit(text) if "." in text else 0.5), (
             value,
             text,
         )
@@ -239,7 +228,7 @@ def test_the_readme_emc_findings_are_the_runs(passive_emc):
     near(ratio("accel_0_5", "re_rms"), _figure(r"at 20 m/s \(\S+ → \S+ mm\) and by (\d\.\d) in the 0–5"))
     near(
         change["const_20"][0]["bva_rms"],
-        _figure(r"at 20 m/s \((−\d\.\d) % body acceleration\)").replace("−", "-"),
+        _figure(r"at 20 m/s \((−\d\.\d) % body acceleration\)"),
     )
     # the verdicts the paragraph gives, in its order (one for the acceleration and deceleration)
     got = [r["verdict"] for r in F.findings(passive_emc, [], [])][:6]
@@ -247,3 +236,26 @@ def test_the_readme_emc_findings_are_the_runs(passive_emc):
         r"\((holds|partly|does not hold)\)", _figure(r"The findings, with the defaults (.*?) DMPC beats")
     )
     assert stated == [*got[:3], got[3], got[5]] and got[3] == got[4], (stated, got)
+
+
+def test_the_seed_study_flags_a_seed_that_leaves_the_readme_claim():
+    """``stale`` on made-up tables: seed 1 as claimed, then a missed cell, a wider PID lead on the
+    0-5 m/s body acceleration, and a cell worse than passive each flag it."""
+    from benchmarks.study_table_seeds import stale
+
+    keys = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
+
+    def tables(**changed):
+        """Every cell DMPC 5 % / PID 1 % below passive, but the ``scenario.metric=(dmpc, pid)`` given."""
+
+        def row(s, k):
+            d, p = changed.get(f"{s}.{k}", (5.0, 1.0))
+            return {"key": k, "DMPC_decrease_pct": d, "PID_decrease_pct": p}
+
+        return {s: [row(s, k) for k in keys] for s in ("accel_0_5", "const_20")}
+
+    assert stale({1: tables()}) == {}
+    assert stale({3: tables(**{"accel_0_5.bva_rms": (2.0, 2.1)})}) == {}  # claimed: PID ahead, by < 0.4
+    assert set(stale({1: tables(**{"const_20.sd_rms": (1.0, 2.0)})})) == {1}
+    assert set(stale({3: tables(**{"accel_0_5.bva_rms": (2.0, 2.5)})})) == {3}
+    assert set(stale({3: tables(**{"accel_0_5.bva_rms": (-1.0, -0.9)})})) == {3}

@@ -124,7 +124,10 @@ print(sys.prefix, ecospy.lib.EcosLib.version(), *sorted(set(maps)))
 """
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the TBB hook is for ecospy's Linux library")
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux"),
+    reason="the hook, the tbb dependency and this check (/proc/self/maps) are for ecospy's Linux libecosc.so",
+)
 def test_ecos_loads_the_environments_tbb_whatever_the_system_has(tmp_path):
     """ecospy's libecosc.so needs libtbb.so.12 and does not ship it: the `tbb` wheel's copy in the
     environment is loaded when ecospy is imported (tests/site/), so no system TBB is needed. A
