@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 UV     := uv==0.13.15
-FMU_SOURCES := $(shell find fmus -name '*.py' -not -path '*/__pycache__/*')
+FMU_SOURCES := $(shell find fmus \( -name '*.py' -o -name '*.c' -o -name '*.h' \) -not -path '*/__pycache__/*')
 FMU_STAMP   := build/fmus/.stamp
 SSP_SOURCES := $(shell find ssp -type f 2>/dev/null) $(shell find orchestrator -name '*.py' 2>/dev/null)
 SSP_STAMP   := build/ssp/.stamp
@@ -62,6 +62,12 @@ run: $(SSP_STAMP)
 
 bench: $(SSP_STAMP)
 	$(BIN)/python -m benchmarks
+
+# The C controller example (examples/skyhook_c): build/examples/SkyhookControllerC.fmu, compiled
+# with $CC (else cc) against fmpy's FMI 2.0 headers.
+.PHONY: example-c
+example-c: $(STAMP)
+	$(BIN)/python -m examples.skyhook_c.build --out build/examples
 
 clean:
 	rm -rf build results .pytest_cache

@@ -119,9 +119,14 @@ def bundle_name(spec: FmuSpec) -> str:
     return f"iwm_{spec.model_name.lower()}_{digest.hexdigest()[:10]}"
 
 
-def build_fmu(spec: FmuSpec, out: Path) -> Path:
-    """Build ``out/<model_name>.fmu`` and return its path."""
+def build_fmu(spec: FmuSpec, out: Path, layer: Path | None = None) -> Path:
+    """Build ``out/<model_name>.fmu`` and return its path.
+
+    pythonfmu builds it; then the native layer (:mod:`fmus.native`, compiled here unless ``layer``
+    names a compiled one) goes in front of pythonfmu's Linux binary."""
     from pythonfmu import FmuBuilder
+
+    from . import native
 
     if not FmuBuilder.has_binary():
         # An FMU loaded in this process put its bundled (binary-less) copy of pythonfmu first.
@@ -153,6 +158,7 @@ def build_fmu(spec: FmuSpec, out: Path) -> Path:
             for name in [m for m in sys.modules if m == package or m.startswith(package + ".")]:
                 del sys.modules[name]
             sys.modules.pop(shim.stem, None)
+        native.install(Path(path), layer or native.compile_layer(tmp / "native"))
     return Path(path)
 
 
@@ -165,7 +171,11 @@ def build_all(out: Path, names: list[str] | None = None) -> list[Path]:
         specs = [FMUS[n] for n in names]
     else:
         specs = available()
-    return [build_fmu(s, out) for s in specs]
+    from . import native
+
+    with tempfile.TemporaryDirectory(prefix="iwm_native_") as tmp:
+        layer = native.compile_layer(Path(tmp))
+        return [build_fmu(s, out, layer) for s in specs]
 
 
 def main(argv: list[str] | None = None) -> int:
