@@ -124,9 +124,6 @@ def worker(ssp: str, per_unit: bool = False) -> None:
     steps = LAST - FIRST
     units = {f"{name}.{phase}": v / steps for (name, phase), v in totals.items()}
     print(json.dumps({"step_s": (stamps[LAST] - stamps[FIRST]) / steps, "units": units}), flush=True)
-    import os
-
-    os._exit(0)  # pythonfmu's exit-time teardown is unsafe (README)
 
 
 def _measure(kind: str, ssp: Path, per_unit: bool = False):

@@ -44,8 +44,7 @@ algorithm.GaussSeidel.macro_step = first
 sys.argv = ["iwm-cosim", "run", "build/ssp/IwmEv.ssp", "--scenario", "const_20", "--stop-time", "0.001",
             "--json"]
 code = cli.main()
-sys.stdout.flush(); sys.stderr.flush()
-os._exit(code)  # as the console script does (pythonfmu's exit-time teardown, README)
+sys.exit(code)
 """
 
 

@@ -13,7 +13,6 @@ import contextlib
 import faulthandler
 import logging
 import math
-import os
 import signal
 import sys
 from collections.abc import Callable
@@ -656,22 +655,10 @@ def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C: instances free
 
 
 def entry() -> None:
-    """The console script: :func:`main`, then exit without Python's finalisation.
-
-    Why: a process that ran pythonfmu 0.7.0 FMUs sometimes aborts in the C libraries' exit
-    handlers ("corrupted double-linked list" under ``_dl_fini``; 1–4 processes in 100 here),
-    after every instance was freed. Valgrind shows the cause: pythonfmu's exit-time destructor
-    ``finalizePythonInterpreter`` in each FMU binary uses an object that the exit handlers freed
-    before it (a use after free in pythonfmu). Leaving through ``os._exit`` skips those
-    handlers. Everything is written and flushed before; :func:`main` itself returns normally, for
-    callers in Python."""
+    """The console script: :func:`main` with SIGTERM handled like Ctrl-C, and its exit code."""
     signal.signal(signal.SIGTERM, _terminate)
     faulthandler.enable()  # a crash in native code says so on stderr, with the Python stack
-    code = main()
-    logging.shutdown()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    sys.exit(main())
 
 
 if __name__ == "__main__":

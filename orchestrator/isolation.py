@@ -1,11 +1,10 @@
 """``run(..., isolated=True)``: one run in a child process.
 
-Why: a Python process that loaded pythonfmu 0.7.0 FMUs can abort at interpreter exit (a use after
-free in pythonfmu's exit-time destructor, see :func:`orchestrator.cli.entry`), and a crash in an
-FMU's native code takes its host process with it. Run in a child, the FMUs never load in the
-caller's process: the child (a fresh Python interpreter, so it shares no state with the
-caller, notebooks included) sends the :class:`~orchestrator.runs.RunResult`
-back through a pipe and leaves through ``os._exit``.
+Why: a crash in an FMU's native code takes its host process with it, and the FMUs' Python
+code stays in the ``sys.modules`` of the process that loaded them. Run in a child, the FMUs
+never load in the caller's process: the child (a fresh Python interpreter, so it shares no
+state with the caller, notebooks included) sends the :class:`~orchestrator.runs.RunResult` back
+through a pipe and exits.
 
 What comes back is what :func:`~orchestrator.runs.run` gives in-process: the same
 ``RunResult`` (a failed simulation too), the same :class:`~orchestrator.errors.UserError` for
@@ -46,7 +45,7 @@ def _read_exact(f, n: int) -> bytes | None:
 
 def _child_main() -> None:
     """The child process (``python -c ...``, argument: the result pipe's descriptor): reads
-    ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome, leaves by ``os._exit``."""
+    ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome and returns."""
     import faulthandler
 
     from .runs import run
@@ -71,7 +70,6 @@ def _child_main() -> None:
     finally:
         sys.stdout.flush()
         sys.stderr.flush()
-        os._exit(0)
 
 
 def _died(proc: subprocess.Popen) -> SimulationError:

@@ -249,8 +249,8 @@ def run(
         progress: ``progress(k, n, t)`` callback.
         batched: ``False`` uses per-variable get/set (benchmark only).
         isolated: run in a child process (:mod:`orchestrator.isolation`): the FMUs never load in
-            this one, so it needs no ``os._exit`` against pythonfmu's exit abort and survives a
-            crash in an FMU's native code (raised as :class:`SimulationError`). Same result.
+            this one, so this process survives a crash in an FMU's native code (raised as
+            :class:`SimulationError`). Same result.
 
     Raises:
         UserError: bad input (named in the message). A failed simulation is returned instead.

@@ -125,7 +125,9 @@ class FmuFile:
                 if "resources/slavemodule.txt" in names
                 else None
             )
-            self.pythonfmu = slave_module is not None
+            # pythonfmu's own binary misreads most file URIs (resource_location); an FMU whose
+            # binary is the iwm-cosim native layer (docs/design.md) reads any, as FMI asks
+            self.stock_pythonfmu = slave_module is not None and "resources/iwm_native/python.txt" not in names
             # every member is read (and so decompressed and CRC-checked) here, with errors naming
             # the member, before any native code runs
             self.unzipdir = Path(tmpdir) if tmpdir is not None else Path(tempfile.mkdtemp(prefix="iwm_fmu_"))
@@ -145,7 +147,7 @@ class FmuFile:
             if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
                 raise UserError(f"{self.label}: not an FMI 2.0 co-simulation FMU")
             self._check_members(names, slave_module)
-            self.resource_location = resource_location(self.unzipdir, pythonfmu=self.pythonfmu)
+            self.resource_location = resource_location(self.unzipdir, pythonfmu=self.stock_pythonfmu)
         except BaseException:
             self.close()
             raise
@@ -160,6 +162,9 @@ class FmuFile:
         binary = f"binaries/{fmpy.platform}/{identifier}{fmpy.sharedLibraryExtension}"
         if binary not in names:
             raise UserError(f"{self.label}: no binary for this platform ({binary} is missing)")
+        backend = f"binaries/{fmpy.platform}/libpythonfmu-export{fmpy.sharedLibraryExtension}"
+        if "resources/iwm_native/python.txt" in names and fmpy.platform == "linux64" and backend not in names:
+            raise UserError(f"{self.label}: {backend} is missing (pythonfmu's binary, which {binary} loads)")
         module = slave_module
         if module is not None and not {f"resources/{module}.py", f"resources/{module}/__init__.py"} & names:
             raise UserError(

@@ -69,25 +69,3 @@ class FmuRunner:
     def log(self) -> str:
         """What the FMU logged, one ``[STATUS] message`` line each."""
         return "\n".join(f"[{status.upper()}] {text}" for status, _, text in self.slave.messages)
-
-
-# A process that ran pythonfmu 0.7.0 FMUs can abort in pythonfmu's own exit-time destructor (a use
-# after free, see orchestrator.cli.entry), turning a green run red in a few runs in 100. The main
-# pytest process therefore leaves through os._exit with pytest's status once everything is
-# reported (xdist workers are left alone: the controller does not read their exit status).
-_EXIT_STATUS: list[int] = []
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS.append(int(exitstatus))
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    if _EXIT_STATUS and not hasattr(config, "workerinput"):
-        import os
-        import sys
-
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS[-1])

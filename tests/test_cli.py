@@ -288,10 +288,14 @@ def test_broken_fmus_are_bad_input_named_before_any_native_code_runs(capsys, fmu
     fmu = fmus["ToyGain"]
     with __import__("zipfile").ZipFile(fmu) as z:
         names = z.namelist()
-    binary = next(n for n in names if n.startswith("binaries/linux64/"))
+    binary = "binaries/linux64/ToyGain.so"  # the native layer (pythonfmu's binary is beside it)
+    assert binary in names
     no_binary = _rezip(fmu, tmp_path / "nobin.fmu", drop={binary})
     code, _, err = _cli(capsys, "validate", no_binary)
     assert code == 2 and f"no binary for this platform ({binary} is missing)" in err
+    no_backend = _rezip(fmu, tmp_path / "nobackend.fmu", drop={"binaries/linux64/libpythonfmu-export.so"})
+    code, _, err = _cli(capsys, "validate", no_backend)
+    assert code == 2 and "binaries/linux64/libpythonfmu-export.so is missing (pythonfmu's binary" in err, err
     no_module = _rezip(fmu, tmp_path / "nomod.fmu", replace={"resources/slavemodule.txt": b"nowhere"})
     code, _, err = _cli(capsys, "validate", no_module)
     assert code == 2 and "resources/slavemodule.txt names 'nowhere', which is not in resources/" in err

@@ -48,14 +48,13 @@ def _ssp():
 
 def _simulate(fmu, stop, out) -> tuple[np.ndarray, str]:
     """The README's fmpy snippet on ``fmu`` for ``stop`` s, in a child process as another tool
-    would run it; it leaves through os._exit (pythonfmu's exit-time abort, README). Returns the
-    result and what the FMU logged (fmpy prints it on stdout)."""
+    would run it. Returns the result and what the FMU logged (fmpy prints it on stdout)."""
     code = _readme_snippet()
     assert code.count('"build/fmus/IwmEvSystem.fmu"') == 1 and code.count("stop_time=1.0") == 1
     code = code.replace('"build/fmus/IwmEvSystem.fmu"', repr(str(fmu))).replace(
         "stop_time=1.0", f"stop_time={stop}"
     )
-    code += f"\nimport numpy, os, sys\nnumpy.save({str(out)!r}, r)\nsys.stdout.flush()\nos._exit(0)\n"
+    code += f"\nimport numpy\nnumpy.save({str(out)!r}, r)\n"
     proc = subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
@@ -238,3 +237,44 @@ def test_a_linear_transformation_is_refused(tmp_path):
     folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd})
     with pytest.raises(UserError, match=r"vehicle\.y -> g\.u.*LinearTransformation"):
         build_container(folder, out=tmp_path / "x.fmu", scenario=None, stop_time=1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the C host dlopens binaries/linux64/*.so")
+def test_a_c_host_without_python_runs_the_container_as_fmpy_does(simulated, tmp_path):
+    """The container's runtime loads our embedded FMUs, whose native layer brings the Python: the
+    C host (tests/test_c_host.py) steps it 100 ms with no Python of its own, equal to fmpy's run."""
+    from test_c_host import HOST_SOURCE, bare_env
+
+    info, result, _ = simulated
+    exe = tmp_path / "c_host"
+    subprocess.run(
+        ["cc", "-O1", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True
+    )
+    folder = tmp_path / "container"
+    with zipfile.ZipFile(info.path) as zf:
+        zf.extractall(folder)
+    md = read_model_description(str(info.path))
+    names = ["vehicle.az", "vehicle.zc", "vehicle.distance", "controller.f_act_fl"]
+    vrs = {v.name: v.valueReference for v in md.modelVariables if v.name in names}
+    binary = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    uri = (folder / "resources").as_uri()
+    args = [
+        str(exe),
+        "100",
+        "0.001",
+        "1",
+        str(binary),
+        md.guid,
+        uri,
+        "1",
+        ",".join(str(vrs[n]) for n in names),
+        "-",
+    ]
+    proc = subprocess.run(args, capture_output=True, text=True, env=bare_env(), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    got = {int(line.split()[2]): float(line.split()[3]) for line in proc.stdout.splitlines()}
+    k = int(np.argmin(np.abs(result["time"] - 0.1)))
+    assert result["time"][k] == pytest.approx(0.1, abs=1e-9)
+    for n in names:
+        assert got[vrs[n]] == pytest.approx(float(result[n][k]), rel=1e-12, abs=1e-300), n

@@ -90,12 +90,14 @@ def test_fmus_load_when_the_temporary_folder_has_uri_special_characters(tmp_path
     assert list(tmpdir.iterdir()) == []  # the extraction folder is removed
 
 
-def test_a_temporary_folder_pythonfmu_cannot_be_told_is_refused_by_name(tmp_path, folder):
+def test_our_fmus_load_from_a_temporary_folder_stock_pythonfmu_cannot_be_told(tmp_path, folder):
+    """'%20' in the path: a stock pythonfmu binary would read a space (resource_location refuses
+    it, above); the native layer of ours decodes the URI and hands pythonfmu the folder itself."""
     tmpdir = tmp_path / "b%20c"
     tmpdir.mkdir()
-    proc = _run_in_child(folder, tmpdir, "run")
-    assert proc.returncode == 2, proc.stderr
-    assert "b%20c" in proc.stderr and "'%20'" in proc.stderr and "TMPDIR" in proc.stderr
+    proc = _run_in_child(folder, tmpdir, "run", "--json", "--record", "g.y")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["status"] == "ok"
     assert list(tmpdir.iterdir()) == []
 
 
@@ -129,7 +131,8 @@ def test_corrupt_member_inside_an_fmu_is_bad_input_naming_fmu_and_member(capsys,
     with zipfile.ZipFile(fmus["ToyGain"]) as zin, zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zout:
         for name in zin.namelist():  # pythonfmu stores the members; deflate them to corrupt one
             zout.writestr(name, zin.read(name))
-        binary = next(n for n in zin.namelist() if n.startswith("binaries/linux64/"))
+        binary = "binaries/linux64/ToyGain.so"
+        assert binary in zin.namelist()
     bad = _corrupt(fmu, binary)
     ssp = kit.zip_folder(folder, tmp_path / "sys.ssp")
     code, _, err = _cli(capsys, "run", ssp)

@@ -155,7 +155,6 @@ RUN_UEF = textwrap.dedent(
     ecc = np.array([(0.0, 0.0), (0.01, 0.3e-3)], dtype=[("time", float), ("ecc", float)])
     r = simulate_fmu(sys.argv[1], stop_time=0.01, step_size=1e-3, input=ecc, output=["force", "stiffness"])
     print("FORCE", repr(float(r["force"][-1])), repr(float(r["stiffness"][-1])), flush=True)
-    os._exit(0)  # pythonfmu's exit-time teardown is unsafe (README)
     """
 )
 
@@ -282,7 +281,6 @@ FIRST_STEP_MODULES = textwrap.dedent(
     algorithm.GaussSeidel.macro_step = first
     runs.run(sys.argv[1], scenario="const_20", stop_time=0.002)
     print("HEAVY", ",".join(seen["heavy"]) or "-", flush=True)
-    os._exit(0)  # pythonfmu's exit-time teardown is unsafe (README)
     """
 )
 

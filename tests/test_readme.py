@@ -68,10 +68,8 @@ def workdir(tmp_path):
 
 
 def _python(workdir: Path, code: str) -> subprocess.CompletedProcess:
-    # os._exit: a process that loaded pythonfmu FMUs can abort at interpreter exit (README)
-    script = code + "\nimport os, sys\nsys.stdout.flush()\nos._exit(0)\n"
     return subprocess.run(
-        [sys.executable, "-c", script], cwd=workdir, capture_output=True, text=True, timeout=900
+        [sys.executable, "-c", code], cwd=workdir, capture_output=True, text=True, timeout=900
     )
 
 
@@ -131,7 +129,7 @@ def test_the_modules_targets_and_folders_it_names_exist():
         module = ln.split()[2]
         assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), module
     makefile = (ROOT / "Makefile").read_text()
-    for target in re.findall(r"`make (\w+)`", README):
+    for target in re.findall(r"`make ([\w-]+)`", README):
         assert re.search(rf"^{target}:", makefile, flags=re.M), f"README names `make {target}`"
     for ln in _lines(_block_starting("fmus/models/")):
         first = ln.split()[0]

@@ -287,13 +287,11 @@ def test_the_readme_export_commands_and_tool_calls_run_as_written(ssp, tmp_path)
     proc = _shell(tmp_path, "\n".join(commands).replace("--stop-time 1", "--stop-time 0.05"))
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads(proc.stdout.splitlines()[-1])["status"] == "ok"
-    code = _block_starting("import os\nfrom libcosimpy", "python")
+    code = _block_starting("from libcosimpy", "python")
     assert code.count("1.0") == 2 and code.count("ex.step(1000)") == 1
     code = (
-        code.replace("1.0", "0.05")
-        .replace("ex.step(1000)", "ex.step(50)")
-        .replace("os._exit(0)", "print('az', az, r['vehicle.az'][-1])")
-    )
+        code.replace("1.0", "0.05").replace("ex.step(1000)", "ex.step(50)")
+    ) + "\nprint('az', az, r['vehicle.az'][-1])"
     proc = _python(tmp_path, code)
     assert proc.returncode == 0, proc.stderr[-2000:]
     az = [float(x) for x in proc.stdout.split("az ")[-1].split()]

@@ -1,14 +1,12 @@
 """Run an SSP in another tool, in its own process (``python tests/tool_runs.py TOOL SSP STOP OUT.npy
 [JSON]``), for tests/test_tools.py: libcosim (libcosimpy), Ecos (ecospy) or fmpy's ``simulate_ssp``.
 Saves the recorded :data:`SIGNALS` after every macro step (one row per step, time ``k·H``,
-k = 1..n) as a NumPy array. Each tool's FMU instances load and are freed here, and the process
-leaves through ``os._exit`` (pythonfmu's exit-time abort, README); libcosim's log goes to stdout.
+k = 1..n) as a NumPy array. Each tool's FMU instances load and are freed here; libcosim's log goes to stdout.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 import numpy as np
@@ -98,6 +96,4 @@ if __name__ == "__main__":
     except Exception as exc:  # noqa: BLE001 - the test reads the reason from stderr
         print(f"{tool}: {type(exc).__name__}: {exc}", file=sys.stderr)
         code = 3
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    sys.exit(code)
