@@ -4,6 +4,7 @@ decodes any RFC 8089 resource URI, and lets the host free everything and return 
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -284,7 +285,8 @@ DEBIAN_PYTHON = Path("/usr/bin/python3.11")
 
 
 @pytest.mark.skipif(
-    not DEBIAN_PYTHON.exists() or subprocess.run([str(DEBIAN_PYTHON), "-c", "import numpy"]).returncode == 0,
+    not DEBIAN_PYTHON.exists()
+    or subprocess.run([str(DEBIAN_PYTHON), "-c", "import numpy"], capture_output=True).returncode == 0,
     reason="needs a second Python 3.11 without numpy (this project's machine has Debian's)",
 )
 def test_a_python_without_the_requirements_gives_null_pythonfmus_reason_and_the_hint(host, tmp_path):
@@ -313,7 +315,7 @@ def test_the_layer_compiles_warning_free_and_runs_clean_under_addresssanitizer(t
 
     asan = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
     layer = native.compile_layer(tmp_path / "layer", extra_flags=asan)
-    x = Extracted("PidController", tmp_path / "fmu")
+    x = Extracted("PidController", tmp_path / ODD / "fmu")  # '%20': the /proc/self/fd route
     shutil.copy(layer, x.binary)
     exe = tmp_path / "c_host_asan"
     cc = shutil.which("cc") or shutil.which("gcc")
@@ -324,7 +326,7 @@ def test_the_layer_compiles_warning_free_and_runs_clean_under_addresssanitizer(t
     env = bare_env(
         ASAN_OPTIONS="detect_leaks=0:abort_on_error=0:exitcode=99", UBSAN_OPTIONS="print_stacktrace=1"
     )
-    proc = run_host(exe, [x.args()], steps=20, cycles=2, env=env)
+    proc = run_host(exe, [x.args(uri=x.folder.joinpath("resources").as_uri())], steps=20, cycles=2, env=env)
     assert proc.returncode == 0 and "ERROR: AddressSanitizer" not in proc.stderr, proc.stderr[-4000:]
     assert "runtime error" not in proc.stderr, proc.stderr[-4000:]
 
@@ -342,3 +344,89 @@ def test_python_processes_that_ran_every_fmu_exit_normally(tmp_path):
             [sys.executable, "-c", code, *fmus], capture_output=True, text=True, timeout=600
         )
         assert proc.returncode == 0 and proc.stdout.split()[-1] == "done", proc.stderr[-2000:]
+
+
+def test_a_host_that_leaves_its_instances_alive_still_exits_normally(host, tmp_path):
+    """No fmi2FreeInstance before main returns (C), nor freeInstance before Python exits."""
+    vehicle, uef = Extracted("VehicleRoad", tmp_path / "vehicle"), Extracted("PmsmUef", tmp_path / "uef")
+    proc = run_host(
+        host, [vehicle.args(copies=2, gets=["distance"], sets={}), uef.args()], steps=10, cycles=-2
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert len(values(proc)) == 2 + len(uef.outputs)
+    code = (
+        "import sys\nfrom fmpy import read_model_description\nfrom fmpy.fmi2 import FMU2Slave\n"
+        "md = read_model_description(sys.argv[1])\n"
+        "fmu = FMU2Slave(guid=md.guid, unzipDirectory=sys.argv[1], modelIdentifier='VehicleRoad',\n"
+        "                instanceName='v')\n"
+        "fmu.instantiate(); fmu.setupExperiment(startTime=0.0)\n"
+        "fmu.enterInitializationMode(); fmu.exitInitializationMode(); fmu.doStep(0.0, 1e-3)\n"
+        "print('left alive')\n"
+    )
+    for _ in range(3):
+        proc = subprocess.run(
+            [sys.executable, "-c", code, str(vehicle.folder)], capture_output=True, text=True
+        )
+        assert proc.returncode == 0 and "left alive" in proc.stdout, proc.stderr[-2000:]
+
+
+ODD_NAME = "100%s%n%d%%-"  # printf directives: a host logger that formatted them would crash
+
+
+@pytest.mark.parametrize(
+    "logging",
+    [{}, {"C_HOST_LOGGING": "1"}, {"C_HOST_CATEGORIES": "logAll"}, {"C_HOST_CATEGORIES": "logEvents"}],
+)
+def test_errors_reach_the_host_however_it_set_logging_with_percent_signs_as_they_are(host, tmp_path, logging):
+    """pythonfmu's binary drops errors unless debug logging is on (and in the categories set);
+    the layer's relay passes them on, its text as data."""
+    x = Extracted("PidController", tmp_path / "fmu")
+    env = bare_env(C_HOST_NAME_PREFIX=ODD_NAME, **logging)
+    proc = run_host(host, [x.args(sets={"zc": math.nan})], steps=2, env=env)
+    assert proc.returncode == 3, proc.stderr[-2000:]  # the step fails: the input was not finite
+    name = f"{ODD_NAME}fmu0_copy0"
+    text = f"{name} (PidController): input 'zc' set to nan, not a finite number"
+    line = f"[{name} {FMI_ERROR} logStatusError] {text}"
+    assert line in proc.stderr.splitlines(), proc.stderr[-2000:]
+
+
+def test_a_folder_whose_name_is_not_utf8_loads_by_descriptor(host, tmp_path):
+    """'%E9' (Latin-1 é): a path that pythonfmu cannot make a Python string of."""
+    folder = Path(os.fsdecode(os.fsencode(tmp_path) + b"/caf\xe9"))
+    x = Extracted("VehicleRoad", folder / "fmu")
+    uri = "file://" + quote(os.fsencode(x.folder / "resources"))
+    assert "caf%E9/" in uri
+    proc = run_host(host, [x.args(uri=uri, gets=["distance"], sets={})], steps=100)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert values(proc)[0, 0, x.vr["distance"]] == pytest.approx(2.0, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "env, shown",
+    [
+        ({}, {"a warning"}),
+        ({"C_HOST_LOGGING": "1"}, {"a warning", "ok in logEvents", "ok in logAll"}),
+        ({"C_HOST_LOGGING": "1", "C_HOST_CATEGORIES": "logEvents"}, {"a warning", "ok in logEvents"}),
+        ({"C_HOST_CATEGORIES": "logEvents,logAll"}, {"a warning"}),
+    ],
+)
+def test_the_relay_passes_warnings_always_the_rest_as_the_host_asked(host, tmp_path, env, shown):
+    """Behind the layer, a stand-in for pythonfmu's binary (tests/fixtures/fake_backend.c) that
+    logs one message of each kind per step: the host sees what its loggingOn and categories
+    ask for, and warnings and errors always; the backend always gets logging on, all categories."""
+    x = Extracted("PidController", tmp_path / "fmu")
+    cc = shutil.which("cc") or shutil.which("gcc")
+    fake = ROOT / "tests" / "fixtures" / "fake_backend.c"
+    backend = x.binary.parent / "libpythonfmu-export.so"
+    subprocess.run(
+        [cc, "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror", "-o", str(backend), str(fake)], check=True
+    )
+    proc = run_host(host, [x.args(gets=[], sets={})], steps=1, env=bare_env(**env))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("[fmu0_copy0 ")]
+    assert "[fmu0_copy0 1 logStatusWarning] backend got loggingOn=1" in lines
+    if "C_HOST_CATEGORIES" in env:
+        assert "[fmu0_copy0 1 logStatusWarning] backend got debug logging on=1 n=0" in lines
+    step = {ln.split("] ", 1)[1] for ln in lines if "backend got" not in ln}
+    expected = {"a warning": "a warning with 100%s%n in it", "ok in logEvents": "ok in logEvents"}
+    assert step == {expected.get(s, s) for s in shown}

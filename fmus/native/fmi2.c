@@ -30,17 +30,22 @@
     X(GetRealStatus) X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
 
 #define FIELD(name) fmi2##name##TYPE *name;
-static struct {
+typedef struct {
     void *lib;
     BACKEND(FIELD)
     void (*finalize)(void); /* pythonfmu's exit-time destructor, exported */
-} be;
+} Backend;
+static Backend be;
+
+#define MAX_CATEGORIES 16
 
 typedef struct {
     fmi2Component inner;
     int fd; /* the resources folder held open when the backend is given /proc/self/fd/N */
     fmi2CallbackFunctions host, relay; /* the host's callbacks; the backend's, logging via relay() */
     int logging_on;                    /* what the host asked for */
+    char *categories[MAX_CATEGORIES];  /* the host's fmi2SetDebugLogging categories (none: all) */
+    size_t ncategories;
 } Instance;
 
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
@@ -61,25 +66,52 @@ static void report(const fmi2CallbackFunctions *cb, fmi2String name, const char 
         fprintf(stderr, "%s: %s\n", name ? name : "fmi2Instantiate", msg);
 }
 
-/* pythonfmu's binary drops every message, errors too, while debug logging is off, so a host
-   that did not ask for logging would never learn why a call failed. The backend therefore always
-   logs, to this relay, which passes on warnings and errors always and the rest when asked. */
+static int wanted(const Instance *inst, fmi2Status status, fmi2String category) {
+    if (status >= fmi2Warning && status <= fmi2Fatal) return 1;
+    if (!inst->logging_on) return 0;
+    for (size_t k = 0; k < inst->ncategories; ++k)
+        if (category && !strcmp(category, inst->categories[k])) return 1;
+    return inst->ncategories == 0;
+}
+
+/* pythonfmu's binary drops every message, errors too, while debug logging is off (or outside
+   the categories set), so a host that did not ask for logging would never learn why a call
+   failed. The backend therefore always logs everything, to this relay, which passes on warnings
+   and errors always and the rest as the host asked. pythonfmu passes the finished text as the
+   format (no arguments), so it is forwarded as data, never formatted: a '%' in a Python
+   exception or an instance name stays a '%'. */
 static void relay(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                  fmi2String fmt, ...) {
+                  fmi2String text, ...) {
     Instance *inst = env;
-    if (!inst->host.logger || !(inst->logging_on || (status >= fmi2Warning && status <= fmi2Fatal))) return;
-    char msg[8192];
-    va_list args;
-    va_start(args, fmt);
-    vsnprintf(msg, sizeof msg, fmt, args);
-    va_end(args);
-    inst->host.logger(inst->host.componentEnvironment, name, status, category, "%s", msg);
+    if (!inst->host.logger || !wanted(inst, status, category)) return;
+    inst->host.logger(inst->host.componentEnvironment, name ? name : "", status, category ? category : "", "%s",
+                      text ? text : "");
+}
+
+static void forget_categories(Instance *inst) {
+    for (size_t k = 0; k < inst->ncategories; ++k) free(inst->categories[k]);
+    inst->ncategories = 0;
+}
+
+/* Paths that pythonfmu reads correctly: valid UTF-8 (it makes a Python str of it) without "%20"
+   or "file://" (which it still rewrites). */
+static int backend_can_read(const char *path) {
+    if (strstr(path, "%20") || strstr(path, "file://")) return 0;
+    for (const unsigned char *c = (const unsigned char *)path; *c;) {
+        int extra = *c < 0x80 ? 0 : (*c & 0xE0) == 0xC0 ? 1 : (*c & 0xF0) == 0xE0 ? 2 : (*c & 0xF8) == 0xF0 ? 3 : -1;
+        if (extra < 0 || (extra == 1 && *c < 0xC2)) return 0;
+        ++c;
+        for (int k = 0; k < extra; ++k, ++c)
+            if ((*c & 0xC0) != 0x80) return 0;
+    }
+    return 1;
 }
 
 /* pythonfmu's binary, from this binary's own folder (dladdr of a static function: never an
    interposed symbol of another FMU). */
 static int load_backend(char *msg, size_t size) {
     if (be.lib) return 0;
+    Backend loaded = {0};
     Dl_info info;
     if (!dladdr((void *)&load_backend, &info) || !info.dli_fname) {
         snprintf(msg, size, "cannot tell where this FMU binary is (dladdr failed)");
@@ -100,9 +132,9 @@ static int load_backend(char *msg, size_t size) {
     }
     const char *missing = NULL;
 #define LOAD(name) \
-    if (!(be.name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name))) missing = "fmi2" #name;
+    if (!(loaded.name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name))) missing = "fmi2" #name;
     BACKEND(LOAD)
-    be.finalize = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+    loaded.finalize = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
     if (missing) {
         snprintf(msg, size, "pythonfmu's binary %s has no %s", path, missing);
         dlclose(lib);
@@ -110,13 +142,16 @@ static int load_backend(char *msg, size_t size) {
         return 1;
     }
     free(path);
-    be.lib = lib;
+    loaded.lib = lib;
+    be = loaded; /* only a complete backend is ever used */
     return 0;
 }
 
 /* pythonfmu 0.7.0 frees its Python-state object in two exit-time destructors, the second time
    freed memory (an abort at exit). Emptying it whenever no instance is left, and at exit before
-   the destructors run (atexit handlers run before them), makes both no-ops. */
+   either destructor runs, makes both no-ops. Exit handlers run in the reverse order of their
+   registration, and pythonfmu registers its static destructor when it is loaded: so at_exit is
+   registered after the backend is loaded, to run before it. */
 static void instance_gone(void) {
     pthread_mutex_lock(&lock);
     if (--live == 0 && be.finalize) be.finalize();
@@ -140,6 +175,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         return NULL;
     }
     struct stat st;
+    errno = 0;
     if (stat(path, &st) != 0 || !S_ISDIR(st.st_mode)) {
         report(cb, name, "fmuResourceLocation \"%s\": %s is not a folder (%s)", location, path,
                errno ? strerror(errno) : "not a directory");
@@ -152,10 +188,12 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         return NULL;
     }
     static pthread_once_t once = PTHREAD_ONCE_INIT;
-    pthread_once(&once, register_at_exit);
     pthread_mutex_lock(&lock);
     int failed = load_backend(msg, sizeof msg);
-    if (!failed) ++live;
+    if (!failed) {
+        pthread_once(&once, register_at_exit);
+        ++live;
+    }
     pthread_mutex_unlock(&lock);
     if (failed) {
         report(cb, name, "%s", msg);
@@ -170,7 +208,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         return NULL;
     }
     /* pythonfmu reads the location as "file://" + path with only %20 decoded, so it gets the
-       decoded path, or, for a path that it would still alter, the same folder by descriptor. */
+       decoded path, or, for a path that it would misread, the same folder by descriptor. */
     char by_fd[64];
     const char *given = path;
     inst->fd = -1;
@@ -179,7 +217,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     inst->relay.logger = relay;
     inst->relay.componentEnvironment = inst;
     inst->logging_on = logging == fmi2True;
-    if (strstr(path, "%20") || strstr(path, "file://")) {
+    if (!backend_can_read(path)) {
         inst->fd = open(path, O_PATH | O_DIRECTORY | O_CLOEXEC);
         if (inst->fd >= 0) {
             snprintf(by_fd, sizeof by_fd, "/proc/self/fd/%d", inst->fd);
@@ -206,6 +244,7 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!inst) return;
     be.FreeInstance(inst->inner);
     if (inst->fd >= 0) close(inst->fd);
+    forget_categories(inst);
     free(inst);
     instance_gone();
 }
@@ -220,8 +259,22 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
     INNER(c);
-    ((Instance *)c)->logging_on = on == fmi2True;
-    return be.SetDebugLogging(inner, fmi2True, n, categories); /* the backend keeps logging to relay() */
+    Instance *inst = c;
+    if (n > MAX_CATEGORIES || (n > 0 && !categories)) {
+        relay(inst, "", fmi2Error, "logStatusError",
+              "fmi2SetDebugLogging: at most 16 categories, as a non-NULL array, can be set");
+        return fmi2Error;
+    }
+    forget_categories(inst);
+    for (size_t k = 0; k < n; ++k) {
+        if (!categories[k] || !(inst->categories[k] = strdup(categories[k]))) {
+            forget_categories(inst);
+            return fmi2Error;
+        }
+        inst->ncategories = k + 1;
+    }
+    inst->logging_on = on == fmi2True;
+    return be.SetDebugLogging(inner, fmi2True, 0, NULL); /* the backend logs everything to relay() */
 }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real start,
                                fmi2Boolean stop_defined, fmi2Real stop) {

@@ -5,6 +5,7 @@
 
 #include <dlfcn.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <pthread.h>
 #include <spawn.h>
 #include <stdarg.h>
@@ -30,6 +31,7 @@ typedef struct {
 
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static int ready;
+static char failure[3072]; /* once Python was started without its site folders: for good */
 
 static int fail(char *msg, size_t size, const char *fmt, ...) {
     va_list args;
@@ -59,7 +61,7 @@ static char *read_file(const char *path) {
 /* The output of `python pyinfo.py`, or NULL with the reason in msg. */
 static char *run_pyinfo(const char *python, const char *script, char *msg, size_t size) {
     int fds[2];
-    if (pipe(fds) != 0) return fail(msg, size, "cannot make a pipe: %s", strerror(errno)), NULL;
+    if (pipe2(fds, O_CLOEXEC) != 0) /* no child of another host thread may hold the write end */ return fail(msg, size, "cannot make a pipe: %s", strerror(errno)), NULL;
     posix_spawn_file_actions_t actions;
     posix_spawn_file_actions_init(&actions);
     posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
@@ -99,7 +101,8 @@ static char *run_pyinfo(const char *python, const char *script, char *msg, size_
 
 /* "key=value" lines; path may repeat. */
 static void parse(Record *r) {
-    for (char *line = strtok(r->text, "\n"); line; line = strtok(NULL, "\n")) {
+    char *state = NULL;
+    for (char *line = strtok_r(r->text, "\n", &state); line; line = strtok_r(NULL, "\n", &state)) {
         char *eq = strchr(line, '=');
         if (!eq) continue;
         *eq = '\0';
@@ -191,8 +194,9 @@ static int start(const char *resources, char *msg, size_t size) {
                 }
                 initialize(0); /* 0: the host keeps its signal handlers */
                 if (run(code) != 0)
-                    fail(msg, size, "the Python of %s started but could not add its site folders; %s", where,
-                         hint);
+                    snprintf(failure, sizeof failure,
+                             "the Python of %s started but could not add its site folders (see stderr); %s", where,
+                             hint);
                 else
                     rc = 0;
                 save_thread(); /* release the GIL: pythonfmu takes it per call, from any thread */
@@ -208,7 +212,8 @@ static int start(const char *resources, char *msg, size_t size) {
 
 int iwm_python_ready(const char *resources, char *msg, size_t size) {
     pthread_mutex_lock(&lock);
-    if (!ready) ready = start(resources, msg, size) == 0;
+    if (!ready && !failure[0]) ready = start(resources, msg, size) == 0;
+    if (failure[0]) snprintf(msg, size, "%s", failure);
     int rc = ready ? 0 : 1;
     pthread_mutex_unlock(&lock);
     return rc;
