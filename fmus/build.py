@@ -43,7 +43,8 @@ REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\nnumba>=0.60\nllvmlite>=0.43
 # not held by any object: a container holding the extra references (as an earlier version did)
 # would give them back when the interpreter clears it at exit, more releases than were taken.
 # (That was not the cause of the abort at exit seen in a few processes in 100: that is
-# pythonfmu's exit-time finalizePythonInterpreter using freed memory, see orchestrator.cli.entry.)
+# pythonfmu's exit-time finalizePythonInterpreter using freed memory, which the native layer
+# prevents: docs/design.md, "The native layer".)
 SHIM = '''"""FMU entry module of {model} (built by iwm-cosim fmus/build.py)."""
 import ctypes as _ctypes
 

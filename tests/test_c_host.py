@@ -19,6 +19,8 @@ from conftest import built_fmu
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from fmus import native
+
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="the native layer is built and tested for Linux x86-64"
 )
@@ -47,13 +49,28 @@ INPUTS["PidController"] = INPUTS["DmpcController"]
 FMI_ERROR = 3
 
 
+def compile_c(out: Path, source: Path, *flags: str) -> Path:
+    """``source`` compiled, warnings as errors, with the compiler the FMUs' native layer is built
+    with (``$CC`` or cc/gcc/clang; .ci/run installs gcc where none is)."""
+    cmd = [
+        *native.compiler(),
+        "-O1",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        *flags,
+        "-o",
+        str(out),
+        str(source),
+        "-ldl",
+    ]
+    subprocess.run(cmd, check=True)
+    return out
+
+
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "tests/test_c_host.py needs a C compiler (.ci/run installs gcc where missing)"
-    exe = tmp_path_factory.mktemp("c_host") / "c_host"
-    flags = ["-O1", "-Wall", "-Wextra", "-Werror"]
-    subprocess.run([cc, *flags, "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True)
+    exe = compile_c(tmp_path_factory.mktemp("c_host") / "c_host", HOST_SOURCE)
     needed = subprocess.run(["readelf", "-d", str(exe)], capture_output=True, text=True).stdout
     assert "NEEDED" in needed and "python" not in needed.lower(), needed
     return exe
@@ -281,17 +298,12 @@ def test_the_override_runs_the_fmu_with_the_python_it_names(host, tmp_path):
     assert values(proc) == values(record) and len(values(proc)) == 4
 
 
-DEBIAN_PYTHON = Path("/usr/bin/python3.11")
-
-
-@pytest.mark.skipif(
-    not DEBIAN_PYTHON.exists()
-    or subprocess.run([str(DEBIAN_PYTHON), "-c", "import numpy"], capture_output=True).returncode == 0,
-    reason="needs a second Python 3.11 without numpy (this project's machine has Debian's)",
-)
 def test_a_python_without_the_requirements_gives_null_pythonfmus_reason_and_the_hint(host, tmp_path):
+    """A new virtual environment of this Python: the same libpython, but no numpy on its path."""
+    bare = tmp_path / "bare-venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True)
     x = Extracted("PidController", tmp_path / "fmu")
-    proc = run_host(host, [x.args()], steps=1, env=bare_env(IWM_COSIM_PYTHON=str(DEBIAN_PYTHON)))
+    proc = run_host(host, [x.args()], steps=1, env=bare_env(IWM_COSIM_PYTHON=str(bare / "bin" / "python")))
     assert proc.returncode == 4, proc.stderr[-2000:]
     assert "ModuleNotFoundError" in proc.stderr and "numpy" in proc.stderr, proc.stderr[-2000:]
     assert "set IWM_COSIM_PYTHON to that Python's executable" in proc.stderr
@@ -311,18 +323,11 @@ def test_the_host_is_python_free_and_the_layer_exports_only_fmi2(tmp_path):
 
 def test_the_layer_compiles_warning_free_and_runs_clean_under_addresssanitizer(tmp_path):
     """The layer and the host built with ASan and UBSan; one FMU instantiated, stepped and freed."""
-    from fmus import native
-
     asan = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
     layer = native.compile_layer(tmp_path / "layer", extra_flags=asan)
     x = Extracted("PidController", tmp_path / ODD / "fmu")  # '%20': the /proc/self/fd route
     shutil.copy(layer, x.binary)
-    exe = tmp_path / "c_host_asan"
-    cc = shutil.which("cc") or shutil.which("gcc")
-    subprocess.run(
-        [cc, *asan, "-O1", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(HOST_SOURCE), "-ldl"],
-        check=True,
-    )
+    exe = compile_c(tmp_path / "c_host_asan", HOST_SOURCE, *asan)
     env = bare_env(
         ASAN_OPTIONS="detect_leaks=0:abort_on_error=0:exitcode=99", UBSAN_OPTIONS="print_stacktrace=1"
     )
@@ -415,11 +420,11 @@ def test_the_relay_passes_warnings_always_the_rest_as_the_host_asked(host, tmp_p
     logs one message of each kind per step: the host sees what its loggingOn and categories
     ask for, and warnings and errors always; the backend always gets logging on, all categories."""
     x = Extracted("PidController", tmp_path / "fmu")
-    cc = shutil.which("cc") or shutil.which("gcc")
-    fake = ROOT / "tests" / "fixtures" / "fake_backend.c"
-    backend = x.binary.parent / "libpythonfmu-export.so"
-    subprocess.run(
-        [cc, "-shared", "-fPIC", "-Wall", "-Wextra", "-Werror", "-o", str(backend), str(fake)], check=True
+    compile_c(
+        x.binary.parent / "libpythonfmu-export.so",
+        ROOT / "tests" / "fixtures" / "fake_backend.c",
+        "-shared",
+        "-fPIC",
     )
     proc = run_host(host, [x.args(gets=[], sets={})], steps=1, env=bare_env(**env))
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -244,13 +244,10 @@ def test_a_linear_transformation_is_refused(tmp_path):
 def test_a_c_host_without_python_runs_the_container_as_fmpy_does(simulated, tmp_path):
     """The container's runtime loads our embedded FMUs, whose native layer brings the Python: the
     C host (tests/test_c_host.py) steps it 100 ms with no Python of its own, equal to fmpy's run."""
-    from test_c_host import HOST_SOURCE, bare_env
+    from test_c_host import HOST_SOURCE, bare_env, compile_c
 
     info, result, _ = simulated
-    exe = tmp_path / "c_host"
-    subprocess.run(
-        ["cc", "-O1", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(HOST_SOURCE), "-ldl"], check=True
-    )
+    exe = compile_c(tmp_path / "c_host", HOST_SOURCE)
     folder = tmp_path / "container"
     with zipfile.ZipFile(info.path) as zf:
         zf.extractall(folder)

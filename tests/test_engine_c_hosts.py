@@ -14,7 +14,6 @@ the same, bit for bit (what the assertions require).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -28,6 +27,7 @@ import libcosimpy  # noqa: F401
 import numpy as np
 import pytest
 from conftest import SSP_DIR
+from test_tools import tool
 from tool_runs import SIGNALS
 
 pytestmark = pytest.mark.skipif(
@@ -37,7 +37,6 @@ pytestmark = pytest.mark.skipif(
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "tests" / "fixtures"
-RUNNER = ROOT / "tests" / "tool_runs.py"
 SITE = Path(sysconfig.get_paths()["purelib"])
 LIBCOSIMC_DIR = SITE / "libcosimpy" / "libcosimc"  # libcosimc.so
 ECOS_DIR = SITE / "ecospy" / "binaries"  # libecosc.so
@@ -137,18 +136,11 @@ def host_rows(exe: Path, args: list[str], archive: Path) -> tuple[np.ndarray, st
 
 
 def python_rows(engine: str, archive: Path, tmp_path: Path, **kwargs) -> np.ndarray:
-    """The same engine from Python (tests/tool_runs.py, in its own process)."""
-    out = tmp_path / f"{engine}.npy"
-    proc = subprocess.run(
-        [sys.executable, str(RUNNER), engine, str(archive), repr(STOP), str(out), json.dumps(kwargs)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    """The same engine from Python (tests/tool_runs.py, in its own process, as test_tools runs it)."""
+    proc = tool(engine, archive, STOP, tmp_path, **kwargs)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    got = np.load(out)
-    assert got.shape == (ROWS, len(SIGNALS)), got.shape
-    return got
+    assert proc.result.shape == (ROWS, len(SIGNALS)), proc.result.shape
+    return proc.result
 
 
 def rel(a: np.ndarray, b: np.ndarray) -> dict[str, float]:

@@ -245,7 +245,10 @@ def test_compiles_warning_free_and_runs_clean_under_sanitizers(tmp_path, c_fmu):
         assert report not in proc.stderr, proc.stderr[-4000:]
 
 
-@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+@pytest.mark.skipif(
+    shutil.which("valgrind") is None,
+    reason="valgrind is not installed; the AddressSanitizer test above drives the same functions",
+)
 def test_the_shipped_binary_runs_clean_under_valgrind(tmp_path, c_fmu):
     with zipfile.ZipFile(c_fmu) as zf:
         zf.extractall(tmp_path / "fmu")
@@ -265,24 +268,10 @@ def test_the_shipped_binary_runs_clean_under_valgrind(tmp_path, c_fmu):
 
 def test_the_readme_lines_run_as_written(tmp_path):
     """README, "A controller written in C": the block as a user types it, from the project folder."""
-    from test_examples import _readme_block
+    from test_examples import run_readme_block
 
-    script = _readme_block("### A controller written in C")
-    lines = [ln.split("  #", 1)[0].rstrip() for ln in script.replace("\\\n", " ").splitlines()]
-    lines = [ln for ln in lines if ln]
-    assert lines[-1] == "iwm-cosim compare . --scenario const_20 --variants Passive,Pid,SkyhookC"
-    lines[-1] += " --stop-time 2.5 --json > compare.json"  # the RMS window opens at 1 s
-    for name in ("build", "examples"):
-        (tmp_path / name).symlink_to(ROOT / name)
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
-    proc = subprocess.run(
-        ["bash", "-euo", "pipefail", "-c", "\n".join(lines)],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    last = "iwm-cosim compare . --scenario const_20 --variants Passive,Pid,SkyhookC"
+    proc = run_readme_block("### A controller written in C", tmp_path, last)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "warning" not in proc.stderr.lower(), proc.stderr
     runs = {r["variant"]: r for r in json.loads((tmp_path / "mine-c" / "compare.json").read_text())["runs"]}

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import json
-import os
 import re
+import shlex
 import subprocess
-import sys
 from pathlib import Path
 
 from conftest import SSP_DIR
+from test_readme import _lines, _shell
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 
 
 def _readme_block(heading: str) -> str:
@@ -22,25 +21,22 @@ def _readme_block(heading: str) -> str:
     return re.search(r"```\n(.*?)```", after, flags=re.S).group(1)
 
 
-def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
-    assert (SSP_DIR / "IwmEv.ssp").exists()
-    script = _readme_block("A worked example, `examples/skyhook/`")
-    lines = [ln.split("  #", 1)[0].rstrip() for ln in script.replace("\\\n", " ").splitlines()]
-    lines = [ln for ln in lines if ln]
-    assert lines[-1].startswith("iwm-cosim compare . ")
+def run_readme_block(heading: str, tmp_path: Path, last: str) -> subprocess.CompletedProcess:
+    """The README block after ``heading``, its last line ``last`` plus a short run read back as
+    JSON into compare.json, run as a user types it from the project folder."""
+    lines = _lines(_readme_block(heading))
+    assert lines[-1] == last, lines[-1]
     # shortened (the scenario's RMS window opens at 1 s) and read back as JSON
     lines[-1] += " --stop-time 2.5 --json > compare.json"
     for name in ("build", "examples"):  # the README's lines run from the project folder
         (tmp_path / name).symlink_to(ROOT / name)
-    env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
-    proc = subprocess.run(
-        ["bash", "-euo", "pipefail", "-c", "\n".join(lines)],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    return _shell(tmp_path, "\n".join(lines), timeout=900)
+
+
+def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
+    assert (SSP_DIR / "IwmEv.ssp").exists()
+    last = "iwm-cosim compare . --scenario const_20 --variants Passive,Pid,Skyhook"
+    proc = run_readme_block("A worked example, `examples/skyhook/`", tmp_path, last)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ok: ." in proc.stdout and "Skyhook" in proc.stdout  # validate listed the new variant
     assert "ok: resources/SkyhookController.fmu (1 file(s) valid; 1 warning(s))" in proc.stdout
@@ -58,7 +54,5 @@ def test_skyhook_example_builds_validates_and_beats_passive(tmp_path):
     # acted (a controller whose forces never reached the vehicle would match passive exactly)
     assert sky["bva_rms"] < 0.95 * passive["bva_rms"]
     assert sky["pitch_rms"] < 0.95 * passive["pitch_rms"]
-    strict = subprocess.run(
-        ["iwm-cosim", "validate", "--strict", str(fmu)], env=env, capture_output=True, text=True
-    )
+    strict = _shell(tmp_path, f"iwm-cosim validate --strict {shlex.quote(str(fmu))}")
     assert strict.returncode == 2 and "InitialUnknowns" in strict.stderr

@@ -20,7 +20,17 @@ import sys
 import zipfile
 from pathlib import Path
 
-__all__ = ["SOURCES", "BACKEND", "PYTHON_ENV", "CFLAGS", "fmi2_headers", "compile_layer", "install", "record"]
+__all__ = [
+    "SOURCES",
+    "BACKEND",
+    "PYTHON_ENV",
+    "CFLAGS",
+    "fmi2_headers",
+    "compiler",
+    "compile_layer",
+    "install",
+    "record",
+]
 
 HERE = Path(__file__).resolve().parent
 SOURCES = sorted(HERE.glob("*.c"))
@@ -57,19 +67,18 @@ def compiler() -> list[str]:
     return cc
 
 
-def compile_layer(out: Path, extra_flags: list[str] = (), sources: list[Path] | None = None) -> Path:
+def compile_layer(out: Path, extra_flags: list[str] = ()) -> Path:
     """Compile the layer into ``out`` (a file named for its sources and flags) and return its path."""
-    sources = sources or SOURCES
     cmd = [*compiler(), *CFLAGS, *extra_flags, f"-I{fmi2_headers()}", f"-I{HERE}"]
     digest = hashlib.sha256(" ".join(cmd).encode())
-    for src in sorted(sources) + sorted(HERE.glob("*.h")):
+    for src in SOURCES + sorted(HERE.glob("*.h")):
         digest.update(src.read_bytes())
     target = Path(out) / f"iwm_native_{digest.hexdigest()[:12]}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_suffix(f".{os.getpid()}.tmp")
         proc = subprocess.run(
-            [*cmd, "-o", str(tmp), *map(str, sources), *LDFLAGS], capture_output=True, text=True
+            [*cmd, "-o", str(tmp), *map(str, SOURCES), *LDFLAGS], capture_output=True, text=True
         )
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the native FMU layer failed ({' '.join(cmd)}):\n{proc.stderr}")
