@@ -1,8 +1,8 @@
-"""Co-simulation algorithms over a fixed macro step ``H``: Gauss-Seidel and Jacobi, each with
-per-component step multiples, and the Gauss-Seidel order derived from the connection graph and
-the FMUs' ``ModelStructure`` output dependencies.
+"""Co-simulation algorithms over a fixed macro step ``H``: Gauss-Seidel, Jacobi and ordered
+Jacobi, each with per-component step multiples, and the dependency order derived from the
+connection graph and the FMUs' ``ModelStructure`` output dependencies.
 
-Both algorithms drive *units* (one per component, built by :mod:`orchestrator.execution`) with
+The algorithms drive *units* (one per component, built by :mod:`orchestrator.execution`) with
 three operations: ``push(t)`` reads the current outputs of the unit's producers, applies the
 connections' linear transformations and overrides, checks the values are finite and sets the
 unit's inputs in one batched ``fmi2SetReal``; ``step(t, h)`` is ``fmi2DoStep``; ``pull(t)`` reads
@@ -17,7 +17,13 @@ between its inputs are not set and its outputs are held.
   a unit sees the outputs its producers have at that moment: ``t_{k+1}`` for producers earlier in
   the order (already stepped), ``t_k`` for later ones.
 - **Jacobi**: all due units are pushed (every input from the outputs at ``t_k``), then all are
-  stepped, then all are pulled.
+  stepped, then all are pulled. What libcosim's fixed-step algorithm and our container FMU do.
+- **Ordered Jacobi** (``jacobi-ordered``): all due units are stepped with the inputs set at the
+  end of the last macro step and pulled; then, at ``t_{k+1}``, the units due next are pushed in
+  dependency order (:func:`order`) and each is pulled again right after its push, so an output
+  that depends directly on inputs is re-read after its new inputs are set. Every unit starts a
+  step with inputs consistent at its start. What OMSimulator's weakly coupled master
+  (``oms_solver_wc_ma``) does.
 """
 
 from __future__ import annotations
@@ -28,7 +34,16 @@ from dataclasses import dataclass
 
 from .errors import UserError
 
-__all__ = ["Link", "GaussSeidel", "Jacobi", "ALGORITHMS", "order", "find_algebraic_loop", "make"]
+__all__ = [
+    "Link",
+    "GaussSeidel",
+    "Jacobi",
+    "OrderedJacobi",
+    "ALGORITHMS",
+    "order",
+    "find_algebraic_loop",
+    "make",
+]
 
 
 @dataclass(frozen=True)
@@ -137,6 +152,7 @@ def order(
 
 class _Algorithm:
     name = ""
+    ordered = False  # whether ``units`` must come in :func:`order`
 
     def __init__(self, units: Sequence):
         self.units = list(units)
@@ -153,6 +169,7 @@ class GaussSeidel(_Algorithm):
     """Sequential: push, step and pull each due unit in turn (``units`` in Gauss-Seidel order)."""
 
     name = "gauss-seidel"
+    ordered = True
 
     def macro_step(self, k: int, t: float, h: float, n_steps: int) -> None:
         for u in self.units:
@@ -179,11 +196,32 @@ class Jacobi(_Algorithm):
             u.pull(t + size)
 
 
-ALGORITHMS = {"gauss-seidel": GaussSeidel, "jacobi": Jacobi}
+class OrderedJacobi(_Algorithm):
+    """Step all due units with the inputs they hold, pull them all; then push and re-pull the
+    units due next in dependency order (``units`` in :func:`order`)."""
+
+    name = "jacobi-ordered"
+    ordered = True
+
+    def macro_step(self, k: int, t: float, h: float, n_steps: int) -> None:
+        due = [u for u in self.units if k % u.multiple == 0]
+        sizes = [self._size(u, k, h, n_steps) for u in due]
+        for u, size in zip(due, sizes, strict=True):
+            u.step(t, size)
+        for u, size in zip(due, sizes, strict=True):
+            u.pull(t + size)
+        after, t1 = k + 1, t + h
+        for u in self.units:  # the inputs of the next step (and the outputs recorded at t1)
+            if after % u.multiple == 0 or after == n_steps:
+                u.push(t1)
+                u.pull(t1)
+
+
+ALGORITHMS = {"gauss-seidel": GaussSeidel, "jacobi": Jacobi, "jacobi-ordered": OrderedJacobi}
 
 
 def make(name: str, units: Sequence) -> _Algorithm:
-    """The algorithm called ``name`` ('gauss-seidel' or 'jacobi') over ``units``."""
+    """The algorithm called ``name`` (a key of :data:`ALGORITHMS`) over ``units``."""
     try:
         return ALGORITHMS[name](units)
     except KeyError:

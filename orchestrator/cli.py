@@ -17,6 +17,7 @@ import signal
 import sys
 from collections.abc import Callable
 
+from .algorithm import ALGORITHMS
 from .errors import SimulationError, UserError, one_line
 
 __all__ = ["main", "build_parser"]
@@ -71,7 +72,13 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--step", type=_positive_float, metavar="H", help="macro step in s (default: the SSP's)"
         )
-        p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel")
+        p.add_argument(
+            "--algorithm",
+            choices=tuple(ALGORITHMS),
+            default="gauss-seidel",
+            help="master algorithm: gauss-seidel (default; in the SSD's execution order), jacobi "
+            "(libcosim's, the container FMU's) or jacobi-ordered (OMSimulator's wc master)",
+        )
         p.add_argument(
             "--set",
             action="append",

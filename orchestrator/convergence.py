@@ -1,5 +1,5 @@
-"""The co-simulation's own error: runs at several macro steps and couplings against the
-monolithic reference (:mod:`fmus.models.reference`), which integrates the same model objects
+"""The co-simulation's own error: runs at several macro steps, couplings and master algorithms
+against the monolithic reference (:mod:`fmus.models.reference`), which integrates the same model objects
 together at a small step with the UEF evaluated inside every Runge–Kutta stage.
 
 The reference is built from the parameters each component of the SSP system gets (bindings,
@@ -17,10 +17,18 @@ from pathlib import Path
 import pandas as pd
 
 from . import metrics as met
+from .algorithm import ALGORITHMS
 from .errors import SimulationError, UserError
 from .runs import default_ssp, prepared, run
 
-__all__ = ["REFERENCE_STEP", "reference_run", "convergence", "relative_errors", "controller_model"]
+__all__ = [
+    "REFERENCE_STEP",
+    "reference_run",
+    "convergence",
+    "relative_errors",
+    "worst_corner",
+    "controller_model",
+]
 
 REFERENCE_STEP = 1e-4  # s: the reference agrees with itself at half this step to ~1e-5
 
@@ -105,6 +113,12 @@ def relative_errors(metrics: dict, reference: dict) -> dict:
     return out
 
 
+def worst_corner(err: dict) -> float:
+    """The largest |relative error| of any corner's own metric in ``err`` (0 if none)."""
+    values = [abs(v) for c in err.get("corners", {}).values() for v in c.values() if v is not None]
+    return max(values, default=0.0)
+
+
 def convergence(
     ssp: str | Path | None = None,
     *,
@@ -115,18 +129,22 @@ def convergence(
     default_step: float | None = None,
     steps: list[float] | None = None,
     couplings: tuple[str, ...] = ("jacobian", "zoh"),
-    algorithm: str = "gauss-seidel",
+    algorithms: tuple[str, ...] = tuple(ALGORITHMS),
     reference_step: float = REFERENCE_STEP,
     log: Callable[[str], None] | None = None,
     progress: Callable[[str], Callable[[int, int, float], None]] | None = None,
 ) -> dict:
     """The convergence study: co-simulation at ``steps`` (default H, H/2, H/4 with H the system's
-    default macro step) for each coupling, and the monolithic reference. Returns the JSON of
+    default macro step) for each master algorithm (default every one of
+    :data:`orchestrator.algorithm.ALGORITHMS`) and coupling, and the monolithic reference. Returns the JSON of
     docs/design.md: ``{"default_step", "reference", "runs": [{"step", "coupling", "algorithm",
     "metrics", "rel_err"}]}`` plus wall times. The recording interval is the largest step, so
     every run's metrics use the same sample times. ``progress(label)``, if given, returns the
     progress callback ``(step, steps, t)`` of the run called ``label``."""
     ssp = default_ssp() if ssp is None else ssp
+    unknown = [a for a in algorithms if a not in ALGORITHMS]
+    if unknown or not algorithms:
+        raise UserError(f"unknown algorithm(s) {unknown}; choose from {', '.join(ALGORITHMS)}")
     say = log or (lambda _msg: None)
     bar = progress or (lambda _label: None)
     with prepared(ssp, variant=variant, scenario=scenario, overrides=overrides, stop_time=stop_time) as prep:
@@ -142,35 +160,37 @@ def convergence(
     ref = reference_run(ssp, step=reference_step, interval=interval, progress=bar("reference"), **common)
     say(f"  reference: {ref['wall_s']:.1f} s wall")
     runs = []
-    for coupling in couplings:
-        for h in steps:
-            res = run(
-                ssp,
-                step_size=h,
-                coupling=coupling,
-                algorithm=algorithm,
-                interval=interval,
-                progress=bar(f"{coupling} H = {h * 1e3:g} ms"),
-                **common,
-            )
-            res.raise_for_status()
-            err = relative_errors(res.metrics, ref["metrics"])
-            worst = max((abs(v) for k, v in err.items() if k != "corners" and v is not None), default=0.0)
-            say(
-                f"  {coupling:8s} H = {h * 1e3:g} ms: worst |rel err| {100 * worst:.3f} % "
-                f"({res.wall_s:.1f} s wall)"
-            )
-            runs.append(
-                {
-                    "step": h,
-                    "coupling": coupling,
-                    "algorithm": algorithm,
-                    "metrics": res.metrics,
-                    "rel_err": err,
-                    "max_abs_rel_err": worst,
-                    "wall_s": res.wall_s,
-                }
-            )
+    for algorithm in algorithms:
+        for coupling in couplings:
+            for h in steps:
+                res = run(
+                    ssp,
+                    step_size=h,
+                    coupling=coupling,
+                    algorithm=algorithm,
+                    interval=interval,
+                    progress=bar(f"{algorithm} {coupling} H = {h * 1e3:g} ms"),
+                    **common,
+                )
+                res.raise_for_status()
+                err = relative_errors(res.metrics, ref["metrics"])
+                worst = max((abs(v) for k, v in err.items() if k != "corners" and v is not None), default=0.0)
+                say(
+                    f"  {algorithm:14s} {coupling:8s} H = {h * 1e3:g} ms: worst |rel err| "
+                    f"{100 * worst:.3f} % ({res.wall_s:.1f} s wall)"
+                )
+                runs.append(
+                    {
+                        "step": h,
+                        "coupling": coupling,
+                        "algorithm": algorithm,
+                        "metrics": res.metrics,
+                        "rel_err": err,
+                        "max_abs_rel_err": worst,
+                        "max_abs_rel_err_corner": worst_corner(err),
+                        "wall_s": res.wall_s,
+                    }
+                )
     return {
         "default_step": h_default,
         "scenario": scenario,

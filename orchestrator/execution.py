@@ -152,7 +152,8 @@ class Execution:
 
     Args:
         system: the SSD variant (:func:`orchestrator.ssp.read_system`).
-        algorithm: ``'gauss-seidel'`` (default) or ``'jacobi'``.
+        algorithm: a key of :data:`orchestrator.algorithm.ALGORITHMS`: ``'gauss-seidel'``
+            (default), ``'jacobi'`` or ``'jacobi-ordered'``.
         step_size: macro step ``H`` in s (default: the SSD's OSP ``baseStepSize``, else the
             smallest FMU ``DefaultExperiment`` step, else 1 ms).
         start_time: default the SSD's ``DefaultExperiment`` start, else 0.
@@ -285,7 +286,7 @@ class Execution:
         names = [c.name for c in self.system.components]
         self.order = (
             algo.order(names, self.links, self.feedthrough, self.system.order)
-            if self.algorithm_name == "gauss-seidel"
+            if algo.ALGORITHMS[self.algorithm_name].ordered
             else names
         )
 
@@ -411,6 +412,15 @@ class Execution:
 
     def inputs(self, component: str) -> list[str]:
         return [v.name for v in self.fmus[component].md.modelVariables if v.causality == "input"]
+
+    def feed(self, component: str, name: str) -> str | None:
+        """What sets input ``component.name`` in a run: ``'held'`` (a manipulator),
+        ``'connected'``, or ``None`` (nothing: it keeps its start value)."""
+        if (component, name) in self._held:
+            return "held"
+        if any(b == component and bc == name for _, _, _, b, bc in self.connections):
+            return "connected"
+        return None
 
     def hold(self, component: str, name: str, value: float, origin: str = "override") -> None:
         """Hold input ``component.name`` at ``value`` whatever is connected to it (a manipulator)."""

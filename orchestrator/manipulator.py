@@ -12,7 +12,7 @@ from .errors import UserError
 
 __all__ = ["SetValues", "HoldInputs", "NoEmc", "ZohCoupling", "parse_assignment", "apply_all", "EMC_INPUT"]
 
-EMC_INPUT = re.compile(r"[fk]_uef_(fl|fr|rl|rr)")
+EMC_INPUT = re.compile(r"(f|k|k1|k2|k3)_uef_(fl|fr|rl|rr)")
 
 
 def parse_assignment(text: str) -> tuple[str, str, str]:
@@ -80,7 +80,8 @@ class ZohCoupling:
     def apply(self, execution) -> None:
         if "vehicle" not in execution.fmus:
             raise UserError("--coupling zoh: the system has no vehicle component")
-        targets = [f"vehicle.{n}" for n in execution.inputs("vehicle") if n.startswith("k_uef_")]
+        stiff = ("k_uef_", "k1_uef_", "k2_uef_", "k3_uef_")
+        targets = [f"vehicle.{n}" for n in execution.inputs("vehicle") if n.startswith(stiff)]
         if not targets:
             raise UserError("--coupling zoh: the vehicle has no k_uef_<c> inputs")
         HoldInputs(dict.fromkeys(targets, 0.0), origin="zoh coupling").apply(execution)

@@ -65,11 +65,11 @@ def write_convergence(out: Path, study: dict) -> None:
         out.mkdir(parents=True, exist_ok=True)
         save_json(out / "convergence.json", study)
         keys = [k for k in study["reference"] if k != "corners"]
-        rows = ["coupling,step_s," + ",".join(f"{k},{k}_rel_err" for k in keys)]
-        rows.append("reference,," + ",".join(f"{study['reference'][k]!r}," for k in keys))
+        rows = ["algorithm,coupling,step_s," + ",".join(f"{k},{k}_rel_err" for k in keys)]
+        rows.append("reference,,," + ",".join(f"{study['reference'][k]!r}," for k in keys))
         for r in study["runs"]:
             cells = [f"{r['metrics'][k]!r},{r['rel_err'][k]!r}" for k in keys]
-            rows.append(f"{r['coupling']},{r['step']!r}," + ",".join(cells))
+            rows.append(f"{r.get('algorithm', '')},{r['coupling']},{r['step']!r}," + ",".join(cells))
         (out / "convergence.csv").write_text("\n".join(rows) + "\n")
         plot_convergence(study, out / "convergence.png")
     except OSError as exc:

@@ -71,24 +71,35 @@ def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
 
 
 def plot_convergence(study: dict, path: str | Path) -> Path:
-    """RE RMS against macro step for each coupling, with the monolithic reference, and every
-    metric's worst relative error against the step (log-log): the convergence study's figure."""
+    """RE RMS against macro step for each algorithm and coupling, with the monolithic reference,
+    and every metric's worst relative error against the step (log-log): the convergence study's
+    figure."""
     fig = figure(figsize=(10, 4))
     ax1, ax2 = fig.subplots(1, 2)
     ref = study["reference"].get("re_rms")
-    for coupling, marker in (("jacobian", "o"), ("zoh", "s")):
-        runs = sorted((r for r in study["runs"] if r["coupling"] == coupling), key=lambda r: r["step"])
-        if not runs:
-            continue
-        h = [1e3 * r["step"] for r in runs]
-        ax1.plot(h, [1e3 * r["metrics"]["re_rms"] for r in runs], marker=marker, label=coupling)
-        ax2.loglog(h, [max(r["max_abs_rel_err"], 1e-6) * 100 for r in runs], marker=marker, label=coupling)
+    algorithms = list(dict.fromkeys(r.get("algorithm", "") for r in study["runs"]))
+    for j, algorithm in enumerate(algorithms):
+        for coupling, marker, ls in (("jacobian", "o", "-"), ("zoh", "s", "--")):
+            runs = sorted(
+                (
+                    r
+                    for r in study["runs"]
+                    if (r["coupling"], r.get("algorithm", "")) == (coupling, algorithm)
+                ),
+                key=lambda r: r["step"],
+            )
+            if not runs:
+                continue
+            h = [1e3 * r["step"] for r in runs]
+            style = dict(marker=marker, ls=ls, color=f"C{j}", label=f"{algorithm} {coupling}".strip())
+            ax1.plot(h, [1e3 * r["metrics"]["re_rms"] for r in runs], **style)
+            ax2.loglog(h, [max(r["max_abs_rel_err"], 1e-6) * 100 for r in runs], **style)
     if ref is not None:
         ax1.axhline(1e3 * ref, color="k", lw=0.8, ls="--", label="monolithic reference")
     ax1.set_xlabel("macro step H [ms]")
     ax1.set_ylabel("relative eccentricity RMS [mm]")
     ax1.set_title("RE RMS against macro step", fontsize=9, loc="left")
-    ax2.axhline(2.0, color="r", lw=0.8, ls=":", label="2 % target")
+    ax2.axhline(1.0, color="r", lw=0.8, ls=":", label="1 % target")
     ax2.set_xlabel("macro step H [ms]")
     ax2.set_ylabel("worst |relative error| over the metrics [%]")
     ax2.set_title("co-simulation error against the reference", fontsize=9, loc="left")

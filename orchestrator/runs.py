@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from . import metrics as met
+from .coupling import warn_coupling
 from .errors import RunInterrupted, SimulationError, UserError
 from .execution import Execution
 from .jsonio import jsonable
@@ -182,6 +183,7 @@ def prepared(
                 NoEmc().apply(ex)
             if coupling == "zoh":
                 ZohCoupling().apply(ex)
+            warn_coupling(ex)
             scen = (
                 vehicle_scenario(ex.parameter_values(SCENARIO_COMPONENT))
                 if SCENARIO_COMPONENT in ex.fmus
@@ -239,7 +241,8 @@ def run(
         overrides: ``comp.param=value`` strings (``--set``), applied last.
         stop_time: s; default the scenario's duration, else the SSD's DefaultExperiment stop.
         step_size: macro step in s (default: see :class:`~orchestrator.execution.Execution`).
-        algorithm: ``'gauss-seidel'`` or ``'jacobi'``.
+        algorithm: ``'gauss-seidel'``, ``'jacobi'`` or ``'jacobi-ordered'``
+            (:data:`orchestrator.algorithm.ALGORITHMS`).
         emc: ``False`` feeds the UEF back as zero (:class:`~orchestrator.manipulator.NoEmc`).
         coupling: ``'jacobian'`` (the UEF stiffness is used inside the vehicle's step) or
             ``'zoh'`` (``k_uef`` held at 0: a plain zero-order hold of the UEF).

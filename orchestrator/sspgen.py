@@ -12,7 +12,9 @@ What it writes (deterministic bytes, so the committed files can be checked for s
   controller connections). A variant whose FMU is missing is skipped (and said so).
 - ``resources/parameters/<Model>.ssv``: every parameter of each FMU with its default (the FMUs
   implement Tables A1–A3 as their start values), bound at component level; the vehicle's
-  scenario parameters are left to the scenario sets.
+  scenario parameters are left to the scenario sets. One value differs from its FMU's default,
+  because the SSD wires what it needs (:data:`SYSTEM_SETTINGS`): the vehicle's
+  ``uef_linearisation = 1``.
 - ``resources/scenarios/<name>.ssv``: the paper's 13 scenarios
   (:data:`fmus.models.scenario.PAPER_SCENARIOS` via ``scenario_to_parameters``), applied to
   ``vehicle`` by the orchestrator (``iwm-cosim export`` bakes one into an archive for other
@@ -20,7 +22,7 @@ What it writes (deterministic bytes, so the committed files can be checked for s
   (with the vehicle's default scenario).
 
 Wiring, per corner ``c``: ``vehicle.ecc_c -> uef_c.ecc``; ``drive_c.{i_a,i_b,i_c,theta_e} ->
-uef_c``; ``uef_c.{force,stiffness} -> vehicle.{f_uef_c,k_uef_c}``; ``uef_c.force ->
+uef_c``; ``uef_c.{force,stiffness,ecc_eval} -> vehicle.{f_uef_c,k_uef_c,ecc_uef_c}``; ``uef_c.force ->
 controller.f_uef_c``; ``drive_c.torque -> vehicle.torque_c``; ``vehicle.{v_ref,vx,omega_c} ->
 drive_c.{v_ref,vx,omega}``; every other controller input from the vehicle output of the same
 name; ``controller.f_act_c -> vehicle.f_act_c``. In ``Passive`` the vehicle's ``f_act_c`` are
@@ -51,6 +53,9 @@ DESCRIPTIONS = {
     "Passive": "In-wheel-motor EV with the passive suspension (no controller)",
 }
 TOOL = "iwm-cosim orchestrator/sspgen.py"
+#: parameters the SSP sets off their FMU's default, because the SSD's wiring provides for them:
+#: the vehicle linearises the UEF about the ecc_eval the UEF reports (exact in any master)
+SYSTEM_SETTINGS = {VEHICLE: {"uef_linearisation": 1}}
 TIE_OFF = "passive_tie_off"  # the Passive variant's inline binding of the vehicle's f_act_<c> = 0
 
 
@@ -127,8 +132,11 @@ def _units(fmus: list[_Fmu], names: set[str]) -> dict[str, dict[str, int]]:
 
 
 def _parameter_set(f: _Fmu, exclude: set[str]) -> bytes:
+    settings = SYSTEM_SETTINGS.get(f.model, {})
+    for name in settings:
+        f.require(name, "parameter")
     params = [
-        (v.name, v.type, _value(v), v.unit, v.description)
+        (v.name, v.type, settings.get(v.name, _value(v)), v.unit, v.description)
         for v in f.md.modelVariables
         if v.causality == "parameter" and v.start is not None and v.name not in exclude
     ]
@@ -191,6 +199,10 @@ def _connections(fmus: dict[str, _Fmu], controller: str | None) -> list[Conn]:
             link(d, drv, s, u, uef, s)
         link(u, uef, "force", "vehicle", veh, f"f_uef_{c}")
         link(u, uef, "stiffness", "vehicle", veh, f"k_uef_{c}")
+        link(u, uef, "dforce_de", "vehicle", veh, f"k1_uef_{c}")
+        link(u, uef, "d2force_de2", "vehicle", veh, f"k2_uef_{c}")
+        link(u, uef, "d3force_de3", "vehicle", veh, f"k3_uef_{c}")
+        link(u, uef, "ecc_eval", "vehicle", veh, f"ecc_uef_{c}")
         link(d, drv, "torque", "vehicle", veh, f"torque_{c}")
         link("vehicle", veh, "v_ref", d, drv, "v_ref")
         link("vehicle", veh, "vx", d, drv, "vx")

@@ -59,16 +59,20 @@ def convergence_lines(study: dict) -> list[str]:
     lines = [
         f"{study['variant']} / {study['scenario']} / {study['stop_time']:g} s; "
         f"default step {1e3 * study['default_step']:g} ms; reference step {study['reference_step']:g} s",
-        f"{'coupling':9s} {'H [ms]':>7s} " + " ".join(f"{k:>11s}" for k in keys) + "  (relative error, %)",
+        f"{'algorithm':14s} {'coupling':9s} {'H [ms]':>7s} "
+        + " ".join(f"{k:>11s}" for k in keys)
+        + f" {'corners':>11s}  (relative error, %; corners: the worst corner's worst)",
     ]
     for r in study["runs"]:
         errs = " ".join(
             f"{100 * r['rel_err'][k]:+11.3f}" if r["rel_err"].get(k) is not None else f"{'-':>11s}"
             for k in keys
         )
-        lines.append(f"{r['coupling']:9s} {1e3 * r['step']:7.3g} {errs}")
-    lines.append(f"{'reference':17s} " + " ".join(f"{study['reference'][k]:11.4g}" for k in keys))
-    lines.append(f"{'':17s} " + " ".join(f"{'[' + _unit(k) + ']':>11s}" for k in keys))
+        corner = r.get("max_abs_rel_err_corner")
+        tail = f"{100 * corner:11.3f}" if corner is not None else f"{'-':>11s}"
+        lines.append(f"{r.get('algorithm', ''):14s} {r['coupling']:9s} {1e3 * r['step']:7.3g} {errs} {tail}")
+    lines.append(f"{'reference':32s} " + " ".join(f"{study['reference'][k]:11.4g}" for k in keys))
+    lines.append(f"{'':32s} " + " ".join(f"{'[' + _unit(k) + ']':>11s}" for k in keys))
     return lines
 
 

@@ -409,14 +409,21 @@ def eccentricity_integrals(eps, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 class UefResult(NamedTuple):
     """One evaluation: force (N, vertical on the stator, + along +ecc), force_x (N, horizontal,
-    + forward), stiffness (N/m, d force/d ecc), eps (1, effective eccentricity ratio of the
-    clamped eccentricity), clamped (|ecc| ≥ air gap)."""
+    + forward), stiffness (N/m, d force/d ecc: 0 beyond the air gap, where the force is held),
+    eps (1, effective eccentricity ratio of the clamped eccentricity), clamped (|ecc| ≥ air gap);
+    ecc_eval (m), the clamped eccentricity, and dforce_de (N/m), d2force_de2 (N/m²), d3force_de3
+    (N/m³), the derivatives of the characteristic inside the gap there (one-sided at its edge):
+    the force's cubic Taylor expansion in ecc at these currents and angle."""
 
     force: float
     force_x: float
     stiffness: float
     eps: float
     clamped: bool
+    ecc_eval: float = 0.0
+    dforce_de: float = 0.0
+    d2force_de2: float = 0.0
+    d3force_de3: float = 0.0
 
 
 class UefField(NamedTuple):
@@ -600,11 +607,13 @@ class UefModel:
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
         if self.fast:
-            f, fx, df = self._evaluate_fast(eps, i_a, i_b, i_c, theta_e)
+            f, fx, df, d2f, d3f = self._evaluate_fast(eps, i_a, i_b, i_c, theta_e)
         else:
-            f, fx, df = self._evaluate_full(eps, i_a, i_b, i_c, theta_e)
-        stiffness = 0.0 if beyond else df / self.geometry.delta_ne
-        return UefResult(f, fx, stiffness, eps, clamped)
+            f, fx, df, d2f, d3f = self._evaluate_full(eps, i_a, i_b, i_c, theta_e)
+        d = self.geometry.delta_ne
+        k1, k2, k3 = df / d, d2f / (d * d), d3f / (d * d * d)
+        e = min(max(float(ecc), -self.geometry.air_gap), self.geometry.air_gap)
+        return UefResult(f, fx, 0.0 if beyond else k1, eps, clamped, e, k1, k2, k3)
 
     def _evaluate_fast(self, eps, i_a, i_b, i_c, theta_e):
         return uef_fast(float(eps), float(i_a), float(i_b), float(i_c), float(theta_e), *self._fast_args)
@@ -658,8 +667,12 @@ class UefModel:
         g2 = den * den
         w = 2 * np.pi / self.n_angle * self._scale
         total = w * np.sum(z * g2)
-        dfe = w * np.sum(z.real * 2 * self._cos * g2 * den)
-        return float(total.real), float(total.imag), float(dfe)
+        # d^n/dε^n (1 − ε cos α)^−2 = (n + 1)!·cos^n α·(1 − ε cos α)^−(n+2)
+        zc = z.real * self._cos * g2 * den
+        dfe = w * np.sum(2 * zc)
+        d2f = w * np.sum(6 * zc * self._cos * den)
+        d3f = w * np.sum(24 * zc * self._cos * self._cos * den * den)
+        return float(total.real), float(total.imag), float(dfe), float(d2f), float(d3f)
 
     def field(
         self,
@@ -692,27 +705,9 @@ class UefModel:
 
 
 @kernel
-def uef_fast(eps, i_a, i_b, i_c, theta_e, k, m_re, m_im, pair, index, scale):
-    """The fast path of :meth:`UefModel.evaluate`: (force, force_x, dF/dε) in N at the effective
-    eccentricity ``eps``, phase currents (A) and rotor angle ``theta_e`` (rad).
-
-    The cosine harmonics z_m of B²·e^{jα} are ``(m_re + j m_im) @ w`` over the kept terms
-    ``w = q[pair]·basis[index]`` of the source products q = [1, i_a, ..., i_c²] and the Fourier
-    basis [1, cos(kθ), sin(kθ)] (k the orders ``k``); then Σ z_m·I_m(ε) with I_m = ρ^m (m·s + 1)/s³
-    is (s·ρ·P′(ρ) + P(ρ))/s³ for P(ρ) = Σ z_m ρ^m: one Horner pass gives P, P′ and P″ (for the
-    ε-derivative). ``scale`` = 2π·L·r/(2μ0).
-    """
-    n = k.shape[0]
-    basis = np.empty(2 * n + 1)
-    basis[0] = 1.0
-    for j in range(n):
-        angle = k[j] * theta_e
-        basis[1 + j] = math.cos(angle)
-        basis[1 + n + j] = math.sin(angle)
-    q = np.array((1.0, i_a, i_b, i_c, i_a * i_a, i_a * i_b, i_a * i_c, i_b * i_b, i_b * i_c, i_c * i_c))
-    w = q[pair] * basis[index]
-    z_re = m_re @ w
-    z_im = m_im @ w
+def _eps_series(z_re, z_im, eps, scale):
+    """Σ z_m·I_m(ε)·scale and its ε-derivative for the cosine harmonics z_m = z_re + j z_im:
+    (s·ρ·P′(ρ) + P(ρ))/s³ with P(ρ) = Σ z_m ρ^m, one Horner pass for P, P′, P″."""
     s = math.sqrt(1.0 - eps * eps)
     rho = eps / (1.0 + s)
     p = dp = ddp = 0j
@@ -725,9 +720,43 @@ def uef_fast(eps, i_a, i_b, i_c, theta_e, k, m_re, m_im, pair, index, scale):
     ds, drho = -eps / s, 1.0 / (s * (1.0 + s))
     da = ds * rho * dp + drho * (dp * (1.0 + s) + s * rho * ddp)
     s3 = s * s * s
-    total = scale * a / s3
-    dfe = scale * (da / s3 - 3 * a * ds / (s3 * s))
-    return total.real, total.imag, dfe.real
+    return scale * a / s3, scale * (da / s3 - 3 * a * ds / (s3 * s))
+
+
+# ε-step of the central differences of dF/dε (error ~ h²·F⁽⁵⁾/12 ≈ 1e-6 of the terms)
+_EPS_STEP = 1e-3
+
+
+@kernel
+def uef_fast(eps, i_a, i_b, i_c, theta_e, k, m_re, m_im, pair, index, scale):
+    """The fast path of :meth:`UefModel.evaluate`: (force, force_x, dF/dε, d²F/dε², d³F/dε³) in N
+    at the effective eccentricity ``eps``, phase currents (A) and rotor angle ``theta_e`` (rad).
+
+    The cosine harmonics z_m of B²·e^{jα} are ``(m_re + j m_im) @ w`` over the kept terms
+    ``w = q[pair]·basis[index]`` of the source products q = [1, i_a, ..., i_c²] and the Fourier
+    basis [1, cos(kθ), sin(kθ)] (k the orders ``k``); then Σ z_m·I_m(ε) with I_m = ρ^m (m·s + 1)/s³
+    is (s·ρ·P′(ρ) + P(ρ))/s³ for P(ρ) = Σ z_m ρ^m: one Horner pass gives P, P′ and P″ (for the
+    ε-derivative). The higher ε-derivatives are central differences of dF/dε at ε ± h, which
+    reuse the z_m (the expensive part). ``scale`` = 2π·L·r/(2μ0).
+    """
+    n = k.shape[0]
+    basis = np.empty(2 * n + 1)
+    basis[0] = 1.0
+    for j in range(n):
+        angle = k[j] * theta_e
+        basis[1 + j] = math.cos(angle)
+        basis[1 + n + j] = math.sin(angle)
+    q = np.array((1.0, i_a, i_b, i_c, i_a * i_a, i_a * i_b, i_a * i_c, i_b * i_b, i_b * i_c, i_c * i_c))
+    w = q[pair] * basis[index]
+    z_re = m_re @ w
+    z_im = m_im @ w
+    total, dfe = _eps_series(z_re, z_im, eps, scale)
+    h = _EPS_STEP
+    _, up = _eps_series(z_re, z_im, eps + h, scale)
+    _, down = _eps_series(z_re, z_im, eps - h, scale)
+    d2 = (up.real - down.real) / (2.0 * h)
+    d3 = (up.real - 2.0 * dfe.real + down.real) / (h * h)
+    return total.real, total.imag, dfe.real, d2, d3
 
 
 @functools.lru_cache(maxsize=8)

@@ -115,6 +115,25 @@ class LinearUef(NamedTuple):
     def __call__(self, t: float, ecc: np.ndarray) -> np.ndarray:
         return self.f0 + self.k * (ecc - self.ecc0)
 
+    @classmethod
+    def reexpanded(cls, ecc0, f, k1, k2, k3, ecc_eval, gap: float = math.inf) -> LinearUef:
+        """The law about ``ecc0`` (m) from the UEF's cubic Taylor expansion about ``ecc_eval``
+        (m, within ±``gap``), where it evaluated the force f (N) and the derivatives k1 (N/m), k2
+        (N/m²), k3 (N/m³) of its characteristic: force and stiffness moved to ``ecc0``, exact to
+        O(d⁴) in ``d = ecc0 − ecc_eval``, so the law is the same whichever eccentricity the
+        master had the UEF evaluate at.
+
+        The characteristic ends at the air gap ``gap`` (m): beyond it the force is held and the
+        stiffness is 0, so ``ecc0`` is clamped to ±gap before expanding, and the stiffness is 0
+        where ``|ecc0| > gap``. At ``ecc0 == ecc_eval`` inside the gap it is
+        ``LinearUef(f, k1, ecc0)`` exactly.
+        """
+        ecc0 = np.asarray(ecc0, dtype=float)
+        d = np.clip(ecc0, -gap, gap) - ecc_eval
+        f0 = f + d * (k1 + d * (0.5 * k2 + d * (k3 / 6.0)))
+        k0 = np.where(np.abs(ecc0) > gap, 0.0, k1 + d * (k2 + d * (0.5 * k3)))
+        return cls(f0, k0, ecc0)
+
 
 @kernel
 def _rcf(phi, phi_dd, a_y, z_c, g, track_sum, h_rc, h_c, i_x, m_c):

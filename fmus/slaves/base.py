@@ -62,7 +62,7 @@ _STRUCTURE = frozenset(
     (
         "vars", "instance_name", "resources", "visible", "log_queue", "guid", "author", "license",
         "version", "copyright", "modelName", "description", "default_experiment", "declared",
-        "_reals", "_buffered", "_outputs", "_fast_get", "_fast_set", "_views",
+        "_reals", "_buffered", "_outputs", "_fast_get", "_fast_set", "_views", "_inputs_set",
     )
 )  # fmt: skip
 _STATE_MAGIC = b"iwm-cosim FMU state 1\n"
@@ -188,6 +188,7 @@ class IwmSlave(Fmi2Slave):
         self._outputs: set[int] = set()
         self._fast_get: tuple | None = None  # last batched get: (vrs, indices, any output)
         self._fast_set: tuple | None = None
+        self._inputs_set: set[int] = set()  # value references the host has set (its wiring, not state)
         self._views: dict[tuple, np.ndarray] = {}
         self.model = None
         self._provisional: tuple | None = None  # (parameter values, model) in initialization mode
@@ -329,8 +330,14 @@ class IwmSlave(Fmi2Slave):
             else:
                 setattr(self, name, value)
                 self._stale = True
+                if causality == "input":
+                    self._inputs_set.add(self.declared[name].vr)
 
         return put
+
+    def input_was_set(self, name: str) -> bool:
+        """Whether the host has set input ``name`` since instantiation (whether it is wired)."""
+        return self.declared[name].vr in self._inputs_set
 
     def fail(self, reason: str):
         """Log ``reason`` as an error and mark this instance failed (the first reason is kept)."""
@@ -415,6 +422,8 @@ class IwmSlave(Fmi2Slave):
         wanted = self._buffered - self._outputs if inputs_only else self._buffered
         if not all(type(v) is int and v in wanted for v in vrs):
             return None
+        if inputs_only:
+            self._inputs_set.update(vrs)
         return (list(vrs), np.array(vrs, dtype=np.intp), not self._outputs.isdisjoint(vrs))
 
     def get_real(self, vrs):

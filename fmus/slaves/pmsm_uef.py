@@ -61,9 +61,23 @@ SETTINGS: dict[str, tuple[str, str | None, str, object]] = {
 OUTPUTS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "force": ("N", "Vertical UEF on the stator, positive up (along +ecc); opposite on the rotor", ()),
     "stiffness": ("N/m", "d force / d ecc at the current operating point (0 beyond the air gap)", ()),
+    "dforce_de": (
+        "N/m",
+        "d force / d ecc of the characteristic at ecc_eval (= stiffness inside the air gap; "
+        "one-sided at its edge)",
+        (),
+    ),
+    "d2force_de2": ("N/m2", "d2 force / d ecc2 of the characteristic at ecc_eval", ()),
+    "d3force_de3": ("N/m3", "d3 force / d ecc3 of the characteristic at ecc_eval", ()),
     "force_x": ("N", "Horizontal UEF on the stator, positive forward (+x)", ()),
     "eps": ("1", "Effective eccentricity ratio e/delta_ne of the clamped eccentricity", ("ecc",)),
     "clamped": ("1", "1 when |ecc| >= air_gap (force held at its value at the air gap), else 0", ("ecc",)),
+    "ecc_eval": (
+        "m",
+        "Eccentricity at which force and its derivatives were evaluated (the ecc input clamped to "
+        "the air gap): the point the vehicle re-expands the UEF from (its ecc_uef_<c>)",
+        ("ecc",),
+    ),
 }
 INPUTS = ("ecc", "i_a", "i_b", "i_c", "theta_e")
 _OUTPUT_NAMES = tuple(OUTPUTS)
@@ -76,7 +90,7 @@ class PmsmUef(IwmSlave):
     model_description = (
         "Outer-rotor 51-slot/46-pole in-wheel PMSM: 2-D subdomain air-gap field of magnets and "
         "tooth-coil winding, Zarko slot permeance, static eccentricity, Maxwell-stress UEF and its "
-        "stiffness dF/d(ecc) (Meng et al. 2025, eqs. 1-10)"
+        "derivatives in ecc up to the third (Meng et al. 2025, eqs. 1-10)"
     )
     default_stop = 1.0
     default_step = 1e-3
@@ -119,9 +133,13 @@ class PmsmUef(IwmSlave):
         self.real_view(_OUTPUT_NAMES)[:] = (
             out.force,
             out.stiffness,
+            out.dforce_de,
+            out.d2force_de2,
+            out.d3force_de3,
             out.force_x,
             out.eps,
             float(out.clamped),
+            out.ecc_eval,
         )
 
     def step(self, current_time, step_size):

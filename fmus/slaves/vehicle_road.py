@@ -1,16 +1,21 @@
 """FMU ``VehicleRoad``: the 18-DOF vehicle on an ISO 8608 road, driven through a scenario.
 
 A thin mapping of FMI variables to :class:`fmus.models.vehicle.Vehicle`; the physics and its
-documentation live there (docs/model.md). The UEF enters with the
-interface-Jacobian coupling of docs/design.md §5: over a macro step the stator force is
-``f_uef + k_uef*(ecc(t) - ecc_k)``, ``ecc_k`` the eccentricity at the step's start; ``k_uef = 0``
-is a plain zero-order hold. Only ``az`` and ``rcf`` depend directly on inputs (``f_act_*``, through
-the body's acceleration); every other output is a function of the state.
+documentation live there (docs/model.md). The UEF enters with the interface-Jacobian coupling
+of docs/design.md §5: over a macro step the stator force is ``f_k + k_k*(ecc(t) - ecc_k)``,
+``ecc_k`` the vehicle's eccentricity at the step's start, ``f_k`` and ``k_k`` the UEF's force and
+stiffness there. With ``uef_linearisation = 1`` they are re-expanded from the eccentricity the
+UEF was evaluated at (``ecc_uef_<c>``) by its cubic Taylor series (``f_uef``, ``k1_uef``,
+``k2_uef``, ``k3_uef``): right in any master. With 0 ``f_uef``/``k_uef`` are taken as they are,
+right only when the master evaluated the UEF at ``ecc_k`` (Gauss-Seidel). ``k_uef = 0`` (and
+``k2_uef = k3_uef = 0``) is a plain zero-order hold. Only ``az`` and ``rcf`` depend directly on inputs
+(``f_act_*``, through the body's acceleration); every other output is a function of the state.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from pythonfmu.enums import Fmi2Status
 
 from ..models.road import RoadSpec, road_to_parameters
 from ..models.scenario import PAPER_SCENARIOS, scenario_to_parameters
@@ -174,8 +179,26 @@ INPUTS: dict[str, tuple[str, str]] = {
     "torque": ("N.m", "Drive torque on the wheel (positive drives forward)"),
     "f_uef": ("N", "UEF on the stator at the step start (positive up; opposite on the rotor)"),
     "k_uef": ("N/m", "UEF stiffness dF/d ecc applied over the step (0: zero-order hold)"),
+    "k1_uef": ("N/m", "dF/d ecc of the UEF characteristic at ecc_uef (its dforce_de; mode 1)"),
+    "k2_uef": ("N/m2", "d2F/d ecc2 of the UEF characteristic at ecc_uef (its d2force_de2; mode 1)"),
+    "k3_uef": ("N/m3", "d3F/d ecc3 of the UEF characteristic at ecc_uef (its d3force_de3; mode 1)"),
+    "ecc_uef": (
+        "m",
+        "Eccentricity at which f_uef and its derivatives were evaluated (the UEF's ecc_eval; used "
+        "when uef_linearisation = 1)",
+    ),
     "f_act": ("N", "Active suspension force (positive pushes the body up, the stator down)"),
 }
+
+
+#: uef_linearisation: what the UEF law is linearised about
+LINEARISE_OWN, LINEARISE_INPUT = 0, 1
+LINEARISATION_TEXT = (
+    "Where the UEF inputs were evaluated: 0 at the vehicle's eccentricity at the step's start (so "
+    "exact only in a Gauss-Seidel master), 1 at the ecc_uef_<c> inputs, re-expanded from there to "
+    "the step's start with k1_uef..k3_uef (any master; an ecc_uef_<c> the host never set falls back "
+    "to 0, with a warning, a k1_uef_<c> never set to k_uef_<c>)"
+)
 
 
 if (tuple(VERTICAL), tuple(VEHICLE)) != (VERTICAL_PARAMETERS, VEHICLE_PARAMETERS):
@@ -212,6 +235,10 @@ class VehicleRoad(IwmSlave):
         for name, (unit, text, kind) in (ROAD | SCENARIO).items():
             start = int(starts[name]) if kind == "Integer" else float(starts[name])
             self.declare(name, "parameter", unit, text, start=start, kind=kind)
+        self.declare(
+            "uef_linearisation", "parameter", None, LINEARISATION_TEXT, start=LINEARISE_OWN, kind="Integer"
+        )
+        self._fallback_warned: set[str] = set()
         for base, (unit, text) in INPUTS.items():
             for c in CORNERS:
                 self.declare(f"{base}_{c}", "input", unit, f"{text}, corner {c}", start=0.0)
@@ -224,11 +251,47 @@ class VehicleRoad(IwmSlave):
 
     # -- model ------------------------------------------------------------------------------------
     def build_model(self) -> Vehicle:
+        if self.uef_linearisation not in (LINEARISE_OWN, LINEARISE_INPUT):
+            raise ValueError(f"uef_linearisation must be 0 or 1, got {self.uef_linearisation!r}")
         names = [*VERTICAL, *(f"tyre_{n}" for n in TYRE), *VEHICLE, *ROAD, *SCENARIO]
         return vehicle_from_parameters({n: getattr(self, n) for n in names})
 
     def _inputs(self, base: str) -> np.ndarray:
         return self.real_view(_CORNER_NAMES[base]).copy()
+
+    def _uef_law(self) -> LinearUef:
+        """The UEF law over this step (``uef_linearisation``, docs/design.md §5)."""
+        model = self.model
+        own = model.ecc()
+        f, k = self._inputs("f_uef"), self._inputs("k_uef")
+        if self.uef_linearisation == LINEARISE_OWN:
+            return LinearUef(f, k, own)
+        k1 = self._inputs("k1_uef")
+        for i, name in enumerate(_CORNER_NAMES["k1_uef"]):
+            if not self.input_was_set(name):
+                k1[i] = k[i]  # the same inside the air gap
+        law = LinearUef.reexpanded(
+            own,
+            f,
+            k1,
+            self._inputs("k2_uef"),
+            self._inputs("k3_uef"),
+            self._inputs("ecc_uef"),
+            model.params.gap,
+        )
+        wired = np.array([self.input_was_set(n) for n in _CORNER_NAMES["ecc_uef"]])
+        if wired.all():
+            return law
+        for name in np.array(_CORNER_NAMES["ecc_uef"])[~wired]:
+            if name not in self._fallback_warned:
+                self._fallback_warned.add(name)
+                self.log(
+                    f"{self.instance_name}: uef_linearisation = 1 but input {name} was never set: "
+                    "taking f_uef and k_uef there as evaluated at the vehicle's eccentricity at the "
+                    "step's start (exact only in a Gauss-Seidel master); connect it to the UEF's ecc_eval",
+                    Fmi2Status.warning,
+                )
+        return LinearUef(np.where(wired, law.f0, f), np.where(wired, law.k, k), own)
 
     def update_outputs(self):
         model = self.model_for_outputs()
@@ -237,6 +300,5 @@ class VehicleRoad(IwmSlave):
         model.outputs_into(self.real_view(OUTPUT_NAMES), self._inputs("f_act"))
 
     def step(self, current_time, step_size):
-        model = self.model
-        uef = LinearUef(self._inputs("f_uef"), self._inputs("k_uef"), model.ecc())  # interface Jacobian
-        model.advance(current_time, step_size, self._inputs("torque"), self._inputs("f_act"), uef)
+        law = self._uef_law()
+        self.model.advance(current_time, step_size, self._inputs("torque"), self._inputs("f_act"), law)

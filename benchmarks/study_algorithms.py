@@ -1,0 +1,124 @@
+"""Every master algorithm against the monolithic reference (docs/model.md, "The coupling in any
+master"): ``const_20`` and ``accel_0_5``, Passive, PID and DMPC, EMC on and off, at the default
+macro step, with the vehicle's ``uef_linearisation`` = 1 (the SSP's: the UEF re-expanded from
+where it was evaluated) and = 0 (the coupling before it: the UEF taken as evaluated at the
+vehicle's eccentricity at the step's start).
+
+``python -m benchmarks.study_algorithms [SSP] [--out DIR] [--from DIR] [--workers N]``
+
+Writes ``algorithms.json`` (every run's metrics and relative errors) and ``tables.md`` to
+``--out``; ``--from DIR`` re-reads a ``algorithms.json`` instead of running. Takes ≈15 min on 2
+cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+__all__ = ["CASES", "MODES", "main", "run_case", "tables"]
+
+VARIANTS = ("Passive", "Pid", "SystemStructure")
+SCENARIOS = ("const_20", "accel_0_5")
+CASES = tuple((v, s) for s in SCENARIOS for v in VARIANTS)
+MODES = {1: "re-expanded (now)", 0: "as evaluated (before)"}
+NAME = {"Passive": "Passive", "Pid": "PID", "SystemStructure": "DMPC"}
+KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
+
+
+def run_case(job: tuple[str | None, str, str]) -> dict:
+    """One variant × scenario: the reference with and without EMC, then each algorithm with
+    each mode (EMC on) and with the SSP's mode (EMC off)."""
+    from orchestrator.algorithm import ALGORITHMS
+    from orchestrator.convergence import reference_run, relative_errors, worst_corner
+    from orchestrator.runs import run
+
+    ssp, variant, scenario = job
+    case = dict(variant=variant, scenario=scenario)
+    ref = {emc: reference_run(ssp, emc=emc, **case) for emc in (True, False)}
+    out = {"variant": variant, "scenario": scenario, "reference": {}, "runs": []}
+    for emc in (True, False):
+        out["reference"]["on" if emc else "off"] = ref[emc]["metrics"]
+    for algorithm in ALGORITHMS:
+        for mode, emc in ((1, True), (0, True), (1, False)):
+            res = run(
+                ssp,
+                algorithm=algorithm,
+                emc=emc,
+                overrides=[f"vehicle.uef_linearisation={mode}"],
+                **case,
+            ).raise_for_status()
+            err = relative_errors(res.metrics, ref[emc]["metrics"])
+            out["runs"].append(
+                {
+                    "algorithm": algorithm,
+                    "mode": mode,
+                    "emc": emc,
+                    "metrics": res.metrics,
+                    "rel_err": err,
+                    "worst_pooled": max(abs(err[k]) for k in KEYS),
+                    "worst_corner": worst_corner(err),
+                    "wall_s": res.wall_s,
+                }
+            )
+    return out
+
+
+def emc_effect(metrics_on: dict, metrics_off: dict) -> float:
+    """The paper's EMC effect on the relative eccentricity: RE with / RE without the UEF − 1."""
+    return metrics_on["re_rms"] / metrics_off["re_rms"] - 1.0
+
+
+def tables(cases: list[dict]) -> str:
+    lines = [
+        "| scenario | variant | algorithm | UEF taken | worst pooled (%) | worst corner (%) | "
+        "RE (%) | body acc. (%) | EMC effect: co-sim / reference |",
+        "|---" * 9 + "|",
+    ]
+    for c in cases:
+        ref_effect = emc_effect(c["reference"]["on"], c["reference"]["off"])
+        for r in c["runs"]:
+            if not r["emc"]:
+                continue
+            off = next(
+                x for x in c["runs"] if x["algorithm"] == r["algorithm"] and not x["emc"] and x["mode"] == 1
+            )
+            effect = emc_effect(r["metrics"], off["metrics"])
+            lines.append(
+                f"| {c['scenario']} | {NAME[c['variant']]} | {r['algorithm']} | {MODES[r['mode']]} | "
+                f"{100 * r['worst_pooled']:.2f} | {100 * r['worst_corner']:.2f} | "
+                f"{100 * r['rel_err']['re_rms']:+.2f} | {100 * r['rel_err']['bva_rms']:+.2f} | "
+                f"{100 * effect:+.2f} % / {100 * ref_effect:+.2f} % |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.study_algorithms", description=__doc__.split("\n\n")[0])
+    p.add_argument("ssp", nargs="?", default=None)
+    p.add_argument("--out", default="results/algorithms")
+    p.add_argument("--from", dest="source", metavar="DIR")
+    p.add_argument("--workers", type=int, default=2)
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.source:
+        cases = json.loads((Path(args.source) / "algorithms.json").read_text())
+    else:
+        jobs = [(args.ssp, v, s) for v, s in CASES]
+        with ProcessPoolExecutor(args.workers) as pool:
+            cases = list(pool.map(run_case, jobs))
+        from orchestrator.jsonio import write_json
+
+        write_json(out / "algorithms.json", cases)
+    text = tables(cases)
+    (out / "tables.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
