@@ -97,7 +97,9 @@ def tables(cases: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.study_algorithms", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="python -m benchmarks.study_algorithms", description=__doc__.split("\n\n")[0]
+    )
     p.add_argument("ssp", nargs="?", default=None)
     p.add_argument("--out", default="results/algorithms")
     p.add_argument("--from", dest="source", metavar="DIR")

@@ -153,6 +153,9 @@ def order(
 class _Algorithm:
     name = ""
     ordered = False  # whether ``units`` must come in :func:`order`
+    # whether a direct-feedthrough output a unit gets answers its producer's inputs at the start of
+    # the unit's step (with every multiple 1): Gauss-Seidel and ordered Jacobi, not Jacobi
+    fresh = False
 
     def __init__(self, units: Sequence):
         self.units = list(units)
@@ -170,6 +173,7 @@ class GaussSeidel(_Algorithm):
 
     name = "gauss-seidel"
     ordered = True
+    fresh = True
 
     def macro_step(self, k: int, t: float, h: float, n_steps: int) -> None:
         for u in self.units:
@@ -202,6 +206,7 @@ class OrderedJacobi(_Algorithm):
 
     name = "jacobi-ordered"
     ordered = True
+    fresh = True
 
     def macro_step(self, k: int, t: float, h: float, n_steps: int) -> None:
         due = [u for u in self.units if k % u.multiple == 0]

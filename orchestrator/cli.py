@@ -215,9 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "convergence",
         help="the co-simulation's error against the monolithic reference",
-        description="Run the co-simulation at H, H/2, H/4 (H the default macro step) with the "
-        "interface-Jacobian and the plain zero-order-hold coupling, and the monolithic reference; "
-        "report each metric's relative error.",
+        description="Run the co-simulation at H, H/2, H/4 (H the default macro step) under every "
+        "master algorithm with the interface-Jacobian and the plain zero-order-hold coupling, and "
+        "the monolithic reference; report each metric's relative error.",
     )
     ssp_arg(p)
     case_args(p, "const_20")
@@ -225,6 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps",
         metavar="H1,H2,...",
         help="macro steps in s (default H, H/2, H/4 of the SSP's default step)",
+    )
+    p.add_argument(
+        "--algorithms",
+        metavar="A,B,...",
+        help=f"master algorithms (default all: {','.join(ALGORITHMS)})",
+    )
+    p.add_argument(
+        "--couplings", metavar="C,...", help="UEF couplings (default jacobian,zoh)", default="jacobian,zoh"
     )
     p.add_argument(
         "--reference-step", type=_positive_float, metavar="S", help="reference step in s (default 1e-4)"
@@ -389,6 +397,15 @@ def cmd_compare(args) -> int:
     return 1 if failed else 0
 
 
+def _names(text: str, allowed, option: str) -> tuple[str, ...]:
+    """A comma-separated list of names from ``allowed`` (a :class:`UserError` naming ``option``)."""
+    names = tuple(dict.fromkeys(x.strip() for x in text.split(",") if x.strip()))
+    unknown = [n for n in names if n not in allowed]
+    if unknown or not names:
+        raise UserError(f"{option}: unknown {unknown or 'empty list'}; choose from {', '.join(allowed)}")
+    return names
+
+
 def cmd_convergence(args) -> int:
     from .convergence import REFERENCE_STEP, convergence
     from .outputs import out_dir, write_convergence
@@ -402,6 +419,8 @@ def cmd_convergence(args) -> int:
             steps = [_positive_float(x.strip()) for x in args.steps.split(",") if x.strip()]
         except argparse.ArgumentTypeError as exc:
             raise UserError(f"--steps: {exc}") from None
+    algorithms = _names(args.algorithms, ALGORITHMS, "--algorithms") if args.algorithms else tuple(ALGORITHMS)
+    couplings = _names(args.couplings, ("jacobian", "zoh"), "--couplings")
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     bars: list[Progress] = []
 
@@ -420,6 +439,8 @@ def cmd_convergence(args) -> int:
                 overrides=args.set,
                 stop_time=args.stop_time,
                 steps=steps,
+                algorithms=algorithms,
+                couplings=couplings,
                 reference_step=args.reference_step or REFERENCE_STEP,
                 log=log,
                 progress=progress,

@@ -2,8 +2,8 @@
 its own eccentricity at the step's start in the algorithm that will run (docs/design.md §5).
 
 The vehicle applies ``f_k + k_k·(ecc(t) − ecc_k)`` over a macro step, ``f_k`` and ``k_k`` the UEF's
-force and stiffness at its eccentricity ``ecc_k`` at the step's start. A Gauss-Seidel master
-evaluates the UEF there; a Jacobi master a step earlier. With ``uef_linearisation = 1`` the
+force and stiffness at its eccentricity ``ecc_k`` at the step's start. Gauss-Seidel and ordered
+Jacobi masters evaluate the UEF there; a Jacobi master a step earlier. With ``uef_linearisation = 1`` the
 vehicle re-expands the UEF from where it was evaluated (``ecc_uef_<c>``, connected to the UEF's
 ``ecc_eval``) with its derivatives (``k1_uef_<c>``..``k3_uef_<c>``): right in any master. With 0
 it takes ``f_uef``/``k_uef`` as they are. Whatever is missing runs (one step stale in the
@@ -13,6 +13,8 @@ stiffest loop of the system, or re-expanded only linearly) and is worth a warnin
 from __future__ import annotations
 
 import logging
+
+from .algorithm import ALGORITHMS
 
 __all__ = ["coupling_warnings", "warn_coupling"]
 
@@ -36,10 +38,10 @@ def coupling_warnings(execution) -> list[str]:
     ]
     if not corners:
         return []
-    # Gauss-Seidel evaluates the UEF at the vehicle's latest eccentricity whatever the order; a
-    # Jacobi master, and Gauss-Seidel with a UEF stepping less often, a step (or more) earlier
+    # Gauss-Seidel and ordered Jacobi evaluate the UEF at the vehicle's eccentricity at the start
+    # of its step; Jacobi, and any of them with a UEF stepping less often, a step (or more) earlier
     held = [c for c in corners if execution.multiples.get(f"uef_{c}", 1) > 1]
-    stale = execution.algorithm_name != "gauss-seidel" or bool(held)
+    stale = not ALGORITHMS[execution.algorithm_name].fresh or bool(held)
     algorithm = f"algorithm {execution.algorithm_name!r}"
 
     def missing(base: str) -> list[str]:

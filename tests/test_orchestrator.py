@@ -253,6 +253,11 @@ def test_gauss_seidel_consumer_sees_feedthrough_of_the_same_step_jacobi_a_step_l
     y, u = ja.recording["src.y"].to_numpy(), ja.recording["sink.u_step"].to_numpy()
     # Jacobi: sink gets g's output at t_k, which g computed from src at t_{k-1}
     np.testing.assert_array_equal(u[2:], 3.0 * y[:-2])
+    jo = run(folder, signals=signals, algorithm="jacobi-ordered").raise_for_status()
+    assert jo.order == ["src", "g", "sink"]
+    y, u = jo.recording["src.y"].to_numpy(), jo.recording["sink.u_step"].to_numpy()
+    # ordered Jacobi: at t_k g's input is set from src(t_k) and re-read before sink's is set
+    np.testing.assert_array_equal(u[1:], 3.0 * y[:-1])
 
 
 def _osc_error(folder, h: float, algorithm: str) -> tuple[np.ndarray, float]:
@@ -269,8 +274,9 @@ def test_jacobi_and_gauss_seidel_converge_to_the_closed_form_and_each_other(osc)
     for h in (4e-3, 2e-3, 1e-3):
         gs, errs[("gs", h)] = _osc_error(osc, h, "gauss-seidel")
         ja, errs[("ja", h)] = _osc_error(osc, h, "jacobi")
+        _, errs[("jo", h)] = _osc_error(osc, h, "jacobi-ordered")
         gaps.append(float(np.max(np.abs(gs - ja))))
-    for alg in ("gs", "ja"):
+    for alg in ("gs", "ja", "jo"):
         e = [errs[(alg, h)] for h in (4e-3, 2e-3, 1e-3)]
         assert e[0] > e[1] > e[2], (alg, e)
         assert 1.6 < e[0] / e[1] < 2.5 and 1.6 < e[1] / e[2] < 2.5, (alg, e)  # first order in H

@@ -13,7 +13,17 @@ from fmus.models.motor import MotorGeometry
 from fmus.models.uef import UefModel
 
 INPUTS = ["ecc", "i_a", "i_b", "i_c", "theta_e"]
-OUTPUTS = ["force", "stiffness", "force_x", "eps", "clamped"]
+OUTPUTS = [
+    "force",
+    "stiffness",
+    "dforce_de",
+    "d2force_de2",
+    "d3force_de3",
+    "force_x",
+    "eps",
+    "clamped",
+    "ecc_eval",
+]
 POINT = dict(ecc=2.5e-4, i_a=40.0, i_b=-65.0, i_c=25.0, theta_e=1.1)
 
 
@@ -46,9 +56,9 @@ def test_validates_with_units_descriptions_and_dependencies(fmu):
     assert [v.name for v in md.modelVariables if v.causality == "input"] == INPUTS
     outputs = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
     assert set(outputs) == set(OUTPUTS)
-    for name in ("force", "stiffness", "force_x"):
+    for name in ("force", "stiffness", "dforce_de", "d2force_de2", "d3force_de3", "force_x"):
         assert sorted(outputs[name]) == sorted(INPUTS)
-    assert outputs["eps"] == ["ecc"] and outputs["clamped"] == ["ecc"]
+    assert outputs["eps"] == ["ecc"] and outputs["clamped"] == ["ecc"] and outputs["ecc_eval"] == ["ecc"]
     params = {v.name for v in md.modelVariables if v.causality == "parameter"}
     table_a1 = {"slots", "pole_pairs", "r_stator", "r_rotor", "mu_r", "remanence", "parallel_branches"}
     table_a1 |= {
@@ -64,10 +74,11 @@ def test_validates_with_units_descriptions_and_dependencies(fmu):
 
 def test_outputs_equal_the_model_object(run):
     run.set(**POINT)
-    got = run.get(*OUTPUTS)
+    got = dict(zip(OUTPUTS, run.get(*OUTPUTS), strict=True))
     expected = UefModel(MotorGeometry()).evaluate(*POINT.values())
-    assert got[:4] == [expected.force, expected.stiffness, expected.force_x, expected.eps]
-    assert got[4] == 0.0
+    for name in OUTPUTS:
+        assert got[name] == float(getattr(expected, name)), name
+    assert got["clamped"] == 0.0 and got["ecc_eval"] == POINT["ecc"] and got["dforce_de"] == got["stiffness"]
 
 
 def test_stiffness_is_the_derivative_of_the_force(run):
@@ -78,6 +89,31 @@ def test_stiffness_is_the_derivative_of_the_force(run):
         forces.append(run.get("force"))
     run.set(**POINT)
     assert run.get("stiffness") == pytest.approx((forces[1] - forces[0]) / (2 * h), rel=0.01)
+
+
+def test_derivative_outputs_are_the_characteristics_derivatives(run):
+    """d2force_de2 and d3force_de3 against central differences of the FMU's own stiffness."""
+    h = 2e-6
+    ks = []
+    for e in (POINT["ecc"] - h, POINT["ecc"], POINT["ecc"] + h):
+        run.set(**{**POINT, "ecc": e})
+        ks.append(run.get("stiffness"))
+    run.set(**POINT)
+    d2, d3 = run.get("d2force_de2", "d3force_de3")
+    assert d2 == pytest.approx((ks[2] - ks[0]) / (2 * h), rel=1e-4)
+    assert d3 == pytest.approx((ks[2] - 2 * ks[1] + ks[0]) / h**2, rel=1e-3)
+
+
+def test_beyond_the_air_gap_the_characteristic_is_reported_at_its_edge(run):
+    gap = MotorGeometry().air_gap
+    run.set(**{**POINT, "ecc": -2 * gap})
+    beyond = dict(zip(OUTPUTS, run.get(*OUTPUTS), strict=True))
+    run.set(**{**POINT, "ecc": -gap})
+    edge = dict(zip(OUTPUTS, run.get(*OUTPUTS), strict=True))
+    assert beyond["ecc_eval"] == -gap and beyond["stiffness"] == 0.0  # the held force's derivative
+    for name in ("force", "dforce_de", "d2force_de2", "d3force_de3"):
+        assert beyond[name] == edge[name] and beyond[name] != 0.0, name  # the characteristic at -gap
+    assert edge["dforce_de"] == edge["stiffness"]  # one-sided from inside at the edge itself
 
 
 def test_feedthrough_is_immediate_and_step_keeps_no_state(run):

@@ -51,7 +51,8 @@ def test_model_description_validates_with_units_and_dependencies(fmu):
     assert float(md.defaultExperiment.stopTime) == 10.0
     assert float(md.defaultExperiment.stepSize) == pytest.approx(1e-3)
     inputs = {n for n, v in variables.items() if v.causality == "input"}
-    assert inputs == {f"{b}_{c}" for b in ("torque", "f_uef", "k_uef", "f_act") for c in CORNERS}
+    bases = ("torque", "f_uef", "k_uef", "k1_uef", "k2_uef", "k3_uef", "ecc_uef", "f_act")
+    assert inputs == {f"{b}_{c}" for b in bases for c in CORNERS}
     deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     for name, d in deps.items():
         assert d == (sorted(F_ACT) if name in ("az", "rcf") else []), name
