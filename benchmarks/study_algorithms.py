@@ -19,12 +19,11 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-__all__ = ["CASES", "MODES", "main", "run_case", "tables"]
+__all__ = ["CASES", "main", "run_case", "tables"]
 
 VARIANTS = ("Passive", "Pid", "SystemStructure")
 SCENARIOS = ("const_20", "accel_0_5")
 CASES = tuple((v, s) for s in SCENARIOS for v in VARIANTS)
-MODES = {1: "re-expanded (now)", 0: "as evaluated (before)"}
 NAME = {"Passive": "Passive", "Pid": "PID", "SystemStructure": "DMPC"}
 KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
 
@@ -67,31 +66,31 @@ def run_case(job: tuple[str | None, str, str]) -> dict:
     return out
 
 
-def emc_effect(metrics_on: dict, metrics_off: dict) -> float:
-    """The paper's EMC effect on the relative eccentricity: RE with / RE without the UEF − 1."""
-    return metrics_on["re_rms"] / metrics_off["re_rms"] - 1.0
+def _find(case: dict, algorithm: str, mode: int, emc: bool) -> dict:
+    return next(r for r in case["runs"] if (r["algorithm"], r["mode"], r["emc"]) == (algorithm, mode, emc))
 
 
 def tables(cases: list[dict]) -> str:
+    """docs/model.md's table: per case and algorithm, the SSP's coupling against the reference
+    (worst |relative error| over the six metrics pooled and per corner, RE and body acceleration,
+    the EMC effect RE_on/RE_off relative to the reference's), and RE with the earlier coupling."""
+    from orchestrator.algorithm import ALGORITHMS
+
     lines = [
-        "| scenario | variant | algorithm | UEF taken | worst pooled (%) | worst corner (%) | "
-        "RE (%) | body acc. (%) | EMC effect: co-sim / reference |",
+        "| scenario | variant | algorithm | worst pooled | worst corner | RE | body acc. | EMC effect "
+        "| RE, `uef_linearisation = 0` |",
         "|---" * 9 + "|",
     ]
     for c in cases:
-        ref_effect = emc_effect(c["reference"]["on"], c["reference"]["off"])
-        for r in c["runs"]:
-            if not r["emc"]:
-                continue
-            off = next(
-                x for x in c["runs"] if x["algorithm"] == r["algorithm"] and not x["emc"] and x["mode"] == 1
-            )
-            effect = emc_effect(r["metrics"], off["metrics"])
+        ref = c["reference"]["on"]["re_rms"] / c["reference"]["off"]["re_rms"]
+        for algorithm in ALGORITHMS:
+            r, off, old = (_find(c, algorithm, m, e) for m, e in ((1, True), (1, False), (0, True)))
+            effect = r["metrics"]["re_rms"] / off["metrics"]["re_rms"] / ref - 1
             lines.append(
-                f"| {c['scenario']} | {NAME[c['variant']]} | {r['algorithm']} | {MODES[r['mode']]} | "
-                f"{100 * r['worst_pooled']:.2f} | {100 * r['worst_corner']:.2f} | "
-                f"{100 * r['rel_err']['re_rms']:+.2f} | {100 * r['rel_err']['bva_rms']:+.2f} | "
-                f"{100 * effect:+.2f} % / {100 * ref_effect:+.2f} % |"
+                f"| {c['scenario']} | {NAME[c['variant']]} | {algorithm} | {100 * r['worst_pooled']:.2f} | "
+                f"{100 * r['worst_corner']:.2f} | {100 * r['rel_err']['re_rms']:+.2f} | "
+                f"{100 * r['rel_err']['bva_rms']:+.2f} | {100 * effect:+.2f} | "
+                f"{100 * old['rel_err']['re_rms']:+.2f} |"
             )
     return "\n".join(lines) + "\n"
 

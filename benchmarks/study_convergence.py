@@ -1,13 +1,13 @@
 """The co-simulation accuracy study of ``docs/model.md``: every variant on ``const_20`` and
-``accel_0_5``, macro steps 2, 1 and 0.5 ms, interface-Jacobian and plain ZOH coupling, against the
-monolithic reference.
+``accel_0_5``, macro steps 2, 1 and 0.5 ms, every master algorithm with the interface-Jacobian
+coupling and Gauss-Seidel with the plain ZOH, against the monolithic reference.
 
 ``python -m benchmarks.study_convergence [SSP] [--out DIR] [--from DIR] [--workers N]``
 
 Each case is ``iwm-cosim convergence --variant V --scenario S --steps 0.002,0.001,0.0005 --out
 DIR/V_S``; ``--from DIR`` re-reads those folders' ``convergence.json`` instead of running. Writes
 ``tables.md`` (worst relative error per run and the full table per case) and
-``re-vs-step.png`` (RE relative error against macro step, both couplings) to ``--out``.
+``re-vs-step.png`` (RE relative error against macro step) to ``--out``. ≈30 min on 2 cores.
 """
 
 from __future__ import annotations
@@ -41,24 +41,57 @@ def run_case(job: tuple[str, str, str, str]) -> dict:
     return json.loads((Path(out) / "convergence.json").read_text())
 
 
+ALGORITHMS = ("gauss-seidel", "jacobi", "jacobi-ordered")
+
+
+def _runs(st: dict, algorithm: str, coupling: str) -> list[dict]:
+    return sorted(
+        (
+            r
+            for r in st["runs"]
+            if (r.get("algorithm", "gauss-seidel"), r["coupling"]) == (algorithm, coupling)
+        ),
+        key=lambda r: -r["step"],
+    )
+
+
 def tables(studies: dict) -> str:
-    lines = ["#### Worst |relative error| over the six metrics (%)", ""]
-    lines += ["| scenario | variant | coupling | " + " | ".join(f"H = {h * 1e3:g} ms" for h in STEPS) + " |"]
-    lines += ["|---" * (3 + len(STEPS)) + "|"]
+    lines = ["#### Worst |relative error| over the six metrics, pooled / worst corner (%)", ""]
+    lines += [
+        "| scenario | variant | algorithm | coupling | "
+        + " | ".join(f"H = {h * 1e3:g} ms" for h in STEPS)
+        + " |"
+    ]
+    lines += ["|---" * (4 + len(STEPS)) + "|"]
     for (variant, scenario), st in studies.items():
         for coupling in ("jacobian", "zoh"):
-            worst = {r["step"]: r["max_abs_rel_err"] for r in st["runs"] if r["coupling"] == coupling}
-            cells = [f"{100 * worst[h]:.3f}" if h in worst else "–" for h in STEPS]
-            lines.append(f"| {scenario} | {NAME[variant]} | {coupling} | " + " | ".join(cells) + " |")
+            for algorithm in ALGORITHMS:
+                by = {r["step"]: r for r in _runs(st, algorithm, coupling)}
+                if not by:
+                    continue
+                cells = [
+                    f"{100 * by[h]['max_abs_rel_err']:.3f} / {100 * by[h]['max_abs_rel_err_corner']:.3f}"
+                    if h in by
+                    else "–"
+                    for h in STEPS
+                ]
+                lines.append(
+                    f"| {scenario} | {NAME[variant]} | {algorithm} | {coupling} | " + " | ".join(cells) + " |"
+                )
     for (variant, scenario), st in studies.items():
         lines += ["", f"#### {NAME[variant]}, {scenario} ({st['stop_time']:g} s): relative error (%)", ""]
-        lines += ["| coupling | H (ms) | " + " | ".join(k[:-4] for k in KEYS) + " | wall (s) |"]
-        lines += ["|---" * (3 + len(KEYS)) + "|"]
+        lines += ["| algorithm | coupling | H (ms) | " + " | ".join(k[:-4] for k in KEYS) + " | wall (s) |"]
+        lines += ["|---" * (4 + len(KEYS)) + "|"]
         for r in st["runs"]:
             errs = " | ".join(f"{100 * r['rel_err'][k]:+.3f}" for k in KEYS)
-            lines.append(f"| {r['coupling']} | {r['step'] * 1e3:g} | {errs} | {r['wall_s']:.1f} |")
+            lines.append(
+                f"| {r.get('algorithm', 'gauss-seidel')} | {r['coupling']} | {r['step'] * 1e3:g} | {errs} | "
+                f"{r['wall_s']:.1f} |"
+            )
         ref = " | ".join(f"{st['reference'][k]:.4g}" for k in KEYS)
-        lines.append(f"| reference | {st['reference_step'] * 1e3:g} | {ref} | {st['reference_wall_s']:.1f} |")
+        lines.append(
+            f"| reference | | {st['reference_step'] * 1e3:g} | {ref} | {st['reference_wall_s']:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -68,32 +101,36 @@ def plot(studies: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(SCENARIOS), figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, len(SCENARIOS), figsize=(12, 4.6))
     markers = {"Passive": "o", "Pid": "s", "SystemStructure": "^"}
-    colors = {"Passive": "tab:blue", "Pid": "tab:green", "SystemStructure": "tab:red"}
+    colors = {"gauss-seidel": "tab:blue", "jacobi": "tab:red", "jacobi-ordered": "tab:green"}
     for ax, scenario in zip(axes, SCENARIOS, strict=True):
         for (variant, sc), st in studies.items():
             if sc != scenario:
                 continue
-            for coupling, ls in (("jacobian", "-"), ("zoh", "--")):
-                runs = sorted((r for r in st["runs"] if r["coupling"] == coupling), key=lambda r: r["step"])
+            for algorithm, coupling, ls in [(a, "jacobian", "-") for a in ALGORITHMS] + [
+                ("gauss-seidel", "zoh", "--")
+            ]:
+                runs = _runs(st, algorithm, coupling)
+                if not runs:
+                    continue
                 ax.loglog(
                     [r["step"] * 1e3 for r in runs],
                     [max(abs(r["rel_err"]["re_rms"]), 1e-6) * 100 for r in runs],
                     ls,
                     marker=markers[variant],
-                    color=colors[variant],
-                    mfc="none" if coupling == "zoh" else colors[variant],
-                    label=f"{NAME[variant]}, {coupling}",
+                    color=colors[algorithm] if coupling == "jacobian" else "0.4",
+                    mfc="none" if coupling == "zoh" else colors[algorithm],
+                    label=f"{NAME[variant]}, {algorithm}" + (", zoh" if coupling == "zoh" else ""),
                 )
-        ax.axhline(2.0, color="k", lw=0.8, ls=":")
-        ax.set_title(f"{scenario}: RE RMS error against the monolithic reference")
+        ax.axhline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_title(f"{scenario}: RE RMS error against the monolithic reference", fontsize=10)
         ax.set_xlabel("macro step H (ms)")
         ax.set_xticks([h * 1e3 for h in STEPS], [f"{h * 1e3:g}" for h in STEPS])
         ax.minorticks_off()
         ax.grid(alpha=0.3, which="both")
     axes[0].set_ylabel("|RE RMS relative error| (%)")
-    axes[-1].legend(fontsize=8)
+    axes[-1].legend(fontsize=6.5, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

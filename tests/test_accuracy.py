@@ -1,5 +1,6 @@
 """Every master within 1 % of the monolithic reference (docs/model.md, "The coupling in any
-master"): our three algorithms, libcosim on an exported archive and the container FMU in fmpy.
+master"): our three algorithms; libcosim, Ecos and fmpy's ``simulate_ssp`` on an exported archive;
+the container FMU in fmpy.
 
 The case is the PID car through the 0-5 m/s acceleration, where the motor's 2·f_e force sweeps
 through the stator-rotor mode and the fl eccentricity reaches the air gap: where the timing of
@@ -143,13 +144,36 @@ def _metrics(rows: np.ndarray, names: list[str], reference: dict) -> dict:
     return met.compute_metrics(df, reference["window"])
 
 
-def test_libcosim_on_an_exported_archive_within_one_percent(ssp, reference, tmp_path):
+@pytest.fixture(scope="module")
+def exported(ssp, tmp_path_factory):
     from orchestrator.export import export
 
-    archive = export(ssp, tmp_path / "accel.ssp", **CASE)["out"]
+    return export(ssp, tmp_path_factory.mktemp("exported") / "accel.ssp", **CASE)["out"]
+
+
+def test_libcosim_on_an_exported_archive_within_one_percent(exported, reference, tmp_path):
     stop = float(reference[True]["recording"].index[-1])
-    rows = _tool("libcosim", archive, stop, tmp_path, signals=met.metric_signals())
+    rows = _tool("libcosim", exported, stop, tmp_path, signals=met.metric_signals())
     _within(_metrics(rows, met.metric_signals(), reference[True]), reference[True]["metrics"], "libcosim")
+
+
+def test_ecos_on_an_exported_archive_within_one_percent(exported, reference, tmp_path):
+    """Ecos reads az before the step's new controller forces are set (README, the tools table):
+    percents pointwise, nothing in the RMS metrics."""
+    stop = float(reference[True]["recording"].index[-1])
+    rows = _tool("ecos", exported, stop, tmp_path, parameter_set="export", signals=met.metric_signals())
+    _within(_metrics(rows, met.metric_signals(), reference[True]), reference[True]["metrics"], "Ecos")
+
+
+def test_fmpy_simulate_ssp_on_an_exported_archive_within_one_percent(exported, reference, tmp_path):
+    """fmpy starts every connector at 0 and labels a row with its step's start (README)."""
+    stop = float(reference[True]["recording"].index[-1])
+    params = "resources/fmpy_parameters.ssv"
+    rows = _tool("fmpy", exported, stop, tmp_path, step=1e-3, parameters=params, signals=met.metric_signals())
+    df = pd.DataFrame(
+        rows[:, 1:], columns=met.metric_signals(), index=pd.Index(rows[:, 0] + 1e-3, name="time")
+    )
+    _within(met.compute_metrics(df, reference[True]["window"]), reference[True]["metrics"], "fmpy")
 
 
 def test_the_container_fmu_in_fmpy_within_one_percent(ssp, reference, tmp_path):

@@ -178,7 +178,7 @@ def test_link_variables_do_not_take_the_outputs_names(built):
         {f"link.{c.start_element}.{c.start_connector}" for c in system.connections}
     )
     assert "link.uef_fl.stiffness" in local and "vehicle.ecc_fl" in info.outputs
-    assert info.links == len(system.connections) == 80 and len(info.outputs) == 81  # the README's counts
+    assert info.links == len(system.connections) == 96 and len(info.outputs) == 97  # the README's counts
 
 
 def test_cli_builds_another_variant_and_scenario(tmp_path, capsys):
@@ -199,8 +199,8 @@ def test_cli_builds_another_variant_and_scenario(tmp_path, capsys):
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads(captured.out)
-    # no controller: the vehicle's and the UEFs' outputs, 11 connections per corner
-    assert summary["variant"] == "Passive" and summary["outputs"] == 57 + 4 * 5 and summary["links"] == 44
+    # no controller: the vehicle's and the UEFs' outputs, 15 connections per corner
+    assert summary["variant"] == "Passive" and summary["outputs"] == 57 + 4 * 9 and summary["links"] == 60
     assert summary["stop_time"] == 6.0  # accel_0_5's duration
     assert validate_fmu(str(out)) == []
     md = read_model_description(str(out))

@@ -138,10 +138,13 @@ def test_wiring_connectors_and_units(archive):
         assert ("vehicle", f"ecc_{c}", f"uef_{c}", "ecc") in links
         assert (f"uef_{c}", "force", "vehicle", f"f_uef_{c}") in links
         assert (f"uef_{c}", "stiffness", "vehicle", f"k_uef_{c}") in links
+        for out, inp in (("dforce_de", "k1"), ("d2force_de2", "k2"), ("d3force_de3", "k3")):
+            assert (f"uef_{c}", out, "vehicle", f"{inp}_uef_{c}") in links
+        assert (f"uef_{c}", "ecc_eval", "vehicle", f"ecc_uef_{c}") in links
         assert (f"drive_{c}", "torque", "vehicle", f"torque_{c}") in links
         assert ("vehicle", f"omega_{c}", f"drive_{c}", "omega") in links
         assert all((f"drive_{c}", s, f"uef_{c}", s) in links for s in ("i_a", "i_b", "i_c", "theta_e"))
-    assert len(links) == 4 * 11 and not any("f_act" in k[3] for k in links)
+    assert len(links) == 4 * 15 and not any("f_act" in k[3] for k in links)
     assert (system.start_time, system.step_size) == (0.0, 1e-3) and system.stop_time > 0
 
 

@@ -71,13 +71,14 @@ def ours(ssp, variant, perturbed=True, stop=STOP, **kwargs) -> np.ndarray:
     """``iwm-cosim run --algorithm jacobi``: the recorded SIGNALS after each step (rows k = 1..n)."""
     from orchestrator import run
 
-    key = (str(ssp), variant, perturbed, stop, tuple(sorted(kwargs.items())))
+    extra = list(kwargs.pop("overrides", []))
+    key = (str(ssp), variant, perturbed, stop, tuple(extra), tuple(sorted(kwargs.items())))
     if key not in _OURS:
         r = run(
             ssp,
             variant=variant,
             scenario=SCENARIO if perturbed else None,
-            overrides=OVERRIDES if perturbed else [],
+            overrides=(OVERRIDES if perturbed else []) + extra,
             stop_time=stop,
             algorithm="jacobi",
             signals=SIGNALS,
@@ -204,7 +205,8 @@ def test_the_readme_states_ecos_feedthrough_figures_as_asserted():
 def test_ecos_without_the_named_set_applies_no_binding(ssp, exported, tmp_path):
     """No ``parameter_set``, or a name no set has (accepted silently): the FMUs' own defaults,
     i.e. the vehicle's default scenario (const_20) and no override."""
-    unperturbed = ours(ssp, "Passive", perturbed=False, stop=0.3)
+    # the FMUs' own defaults include the vehicle's uef_linearisation = 0 (the SSP sets 1)
+    unperturbed = ours(ssp, "Passive", perturbed=False, stop=0.3, overrides=["vehicle.uef_linearisation=0"])
     for name in (None, "no-such-set"):
         got = run_tool("ecos", exported["Passive"], 0.3, tmp_path, parameter_set=name)
         errors = rel(got, unperturbed)

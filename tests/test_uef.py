@@ -278,6 +278,25 @@ def test_fast_path_matches_the_full_computation(model, full, e, i_a, i_b, i_c, t
     assert fast.force == pytest.approx(slow.force, rel=1e-7, abs=1e-6)
 
 
+@given(
+    e=st.floats(-DELTA0, DELTA0),
+    i_d=st.floats(-150, 150),
+    i_q=st.floats(-150, 150),
+    theta=st.floats(0, 2 * math.pi),
+)
+@settings(max_examples=25, deadline=None)
+def test_higher_derivatives_fast_differences_against_the_exact_path(model, full, e, i_d, i_q, theta):
+    """The fast path's d2/d3 (central differences of its closed-form dF/dε) against the
+    quadrature path's analytic ones (docs/model.md: to 2e-5), and the first one is the stiffness."""
+    i = phase_currents(i_d, i_q, theta)
+    fast, slow = model.evaluate(e, *i, theta), full.evaluate(e, *i, theta)
+    assert fast.dforce_de == fast.stiffness and slow.dforce_de == slow.stiffness
+    scale2 = max(abs(slow.d2force_de2), 1e-3 * abs(slow.stiffness) / DELTA0)
+    assert abs(fast.d2force_de2 - slow.d2force_de2) <= 2e-5 * scale2
+    assert fast.d3force_de3 == pytest.approx(slow.d3force_de3, rel=2e-5)
+    assert fast.ecc_eval == slow.ecc_eval == e
+
+
 def test_vectorised_evaluation_equals_the_scalar_one(model):
     e = np.array([0.0, 1e-4, -5e-4, 2e-3])
     i = np.array([[0, 0, 0], [30, -10, -20], [150, -75, -75], [1, 2, 3]], dtype=float)
