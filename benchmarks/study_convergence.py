@@ -101,7 +101,7 @@ def plot(studies: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(SCENARIOS), figsize=(12, 4.6))
+    fig, axes = plt.subplots(1, len(SCENARIOS), figsize=(12, 5.4))
     markers = {"Passive": "o", "Pid": "s", "SystemStructure": "^"}
     colors = {"gauss-seidel": "tab:blue", "jacobi": "tab:red", "jacobi-ordered": "tab:green"}
     for ax, scenario in zip(axes, SCENARIOS, strict=True):
@@ -130,8 +130,9 @@ def plot(studies: dict, path: Path) -> None:
         ax.minorticks_off()
         ax.grid(alpha=0.3, which="both")
     axes[0].set_ylabel("|RE RMS relative error| (%)")
-    axes[-1].legend(fontsize=6.5, ncol=2)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7.5, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

@@ -27,20 +27,26 @@ MODE = "uef_linearisation"
 def coupling_warnings(execution) -> list[str]:
     """What is wrong with the UEF coupling of ``execution`` (before initialization), as messages
     naming the inputs; empty when the vehicle gets the UEF at its step's start, or when no UEF
-    stiffness reaches the vehicle (EMC off, ``--coupling zoh``, a system without the UEF)."""
+    stiffness (``k_uef_<c>`` or ``k1_uef_<c>``) reaches the vehicle (EMC off, ``--coupling zoh``,
+    a system without the UEF)."""
     if VEHICLE not in execution.fmus or MODE not in execution.fmus[VEHICLE].variables:
         return []
     inputs = execution.inputs(VEHICLE)
-    corners = [
-        n[len("k_uef_") :]
-        for n in inputs
-        if n.startswith("k_uef_") and execution.feed(VEHICLE, n) == "connected"
-    ]
+    corners = sorted(
+        {
+            n.split("_uef_", 1)[1]
+            for n in inputs
+            if n.startswith(("k_uef_", "k1_uef_")) and execution.feed(VEHICLE, n) == "connected"
+        },
+        key=lambda c: inputs.index(f"k_uef_{c}") if f"k_uef_{c}" in inputs else 0,
+    )
     if not corners:
         return []
     # Gauss-Seidel and ordered Jacobi evaluate the UEF at the vehicle's eccentricity at the start
-    # of its step; Jacobi, and any of them with a UEF stepping less often, a step (or more) earlier
-    held = [c for c in corners if execution.multiples.get(f"uef_{c}", 1) > 1]
+    # of its step; Jacobi a step earlier; any of them, when the UEF steps less often than the
+    # vehicle, at an earlier step's
+    m = execution.multiples
+    held = [c for c in corners if m.get(VEHICLE, 1) % m.get(f"uef_{c}", 1) != 0]
     stale = not ALGORITHMS[execution.algorithm_name].fresh or bool(held)
     algorithm = f"algorithm {execution.algorithm_name!r}"
 
@@ -50,11 +56,25 @@ def coupling_warnings(execution) -> list[str]:
     def listed(names: list[str]) -> str:
         return f"{', '.join(names)} {'is' if len(names) == 1 else 'are'} not connected"
 
-    mode = execution.parameter_values(VEHICLE).get(MODE)
+    params = execution.parameter_values(VEHICLE)
+    mode = params.get(MODE)
     out = []
     if mode == 1:
+        gaps = {
+            c: execution.parameter_values(f"uef_{c}").get("air_gap")
+            for c in corners
+            if f"uef_{c}" in execution.fmus
+        }
+        differ = [
+            f"uef_{c}.air_gap = {g!r}" for c, g in gaps.items() if g is not None and g != params.get("gap")
+        ]
+        if differ:
+            out.append(
+                f"{VEHICLE}.gap = {params.get('gap')!r} but {', '.join(differ)}: the vehicle ends the "
+                "UEF's characteristic at its own gap when it re-expands; give both the same air gap"
+            )
         loose = missing("ecc_uef")
-        if loose:
+        if loose and stale:
             out.append(
                 f"{VEHICLE}.{MODE} = 1 but {listed(loose)}: the vehicle takes the UEF there as "
                 "evaluated at its own eccentricity at the step's start; connect the UEF's ecc_eval to it"

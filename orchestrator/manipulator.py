@@ -50,8 +50,9 @@ class HoldInputs:
 
 
 class NoEmc:
-    """The paper's "without UEF": the UEF is fed back as zero. Every ``f_uef_<c>`` and
-    ``k_uef_<c>`` input of ``vehicle`` and of ``controller`` (if present) is held at 0; the UEF
+    """The paper's "without UEF": the UEF is fed back as zero. Every ``f_uef_<c>``, ``k_uef_<c>``
+    and ``k1_uef_<c>``..``k3_uef_<c>`` input of ``vehicle`` and of ``controller`` (if present) is
+    held at 0 (so the vehicle's UEF law is exactly zero whatever ``ecc_uef_<c>`` is); the UEF
     FMUs still run, so the UEF is computed from the road-induced eccentricity and recorded."""
 
     components = ("vehicle", "controller")

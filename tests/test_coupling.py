@@ -204,7 +204,7 @@ def archive(tmp_path_factory):
 
 
 def _warnings(ssp, **kw):
-    with prepared(ssp, variant="Passive", stop_time=0.01, **kw) as prep:
+    with prepared(ssp, variant="Passive", stop_time=0.02, **kw) as prep:
         return coupling_warnings(prep.execution)
 
 
@@ -265,3 +265,62 @@ def test_unconnected_point_is_named_and_the_fmu_falls_back_with_a_warning(unwire
     assert r.steps == 10
     fmu_log = [rec.getMessage() for rec in caplog.records if rec.name == "orchestrator.fmu"]
     assert sum("input ecc_uef_fl was never set" in m for m in fmu_log) == 1, fmu_log
+
+
+def test_a_restored_state_brings_the_wiring_record_and_no_repeat_warning(vehicle):
+    """Input values are state in FMI 2.0: a fresh instance given the state of a wired one
+    re-expands as it would (no fallback), and rolling back does not repeat a warning."""
+    fmu, unzipdir = vehicle
+    f, k1, k2, k3 = _cubic(np.random.default_rng(7))
+    a = FmuRunner(fmu, "wired", unzipdir).init(uef_linearisation=1)
+    b = FmuRunner(fmu, "fresh", unzipdir).init(uef_linearisation=1)
+    try:
+        e = np.array(a.get(*(f"ecc_{c}" for c in CORNERS)))
+        ev = e - 1e-4  # a stale point: the fallback would give another result
+        values = {}
+        for i, c in enumerate(CORNERS):
+            values |= {
+                f"torque_{c}": 20.0,
+                f"f_uef_{c}": f(ev)[i],
+                f"k_uef_{c}": k1(ev)[i],
+                f"ecc_uef_{c}": ev[i],
+            }
+            values |= {f"k1_uef_{c}": k1(ev)[i], f"k2_uef_{c}": k2(ev)[i], f"k3_uef_{c}": k3(ev)[i]}
+        a.set(**values)
+        data = a.fmu.serializeFMUstate(state := a.fmu.getFMUstate())
+        a.fmu.freeFMUstate(state)
+        a.step(1e-3)
+        s = b.fmu.deSerializeFMUstate(data)
+        b.fmu.setFMUstate(s)
+        b.fmu.freeFMUstate(s)
+        b.step(1e-3)
+        names = [f"ecc_{c}" for c in CORNERS]
+        assert a.get(*names) == b.get(*names)
+        assert "never set" not in b.log()
+    finally:
+        a.free()
+        b.free()
+    c = FmuRunner(fmu, "unwired", unzipdir).init(uef_linearisation=1)
+    try:
+        state = c.fmu.getFMUstate()
+        for _ in range(3):
+            c.fmu.setFMUstate(state)
+            c.time = 0.0
+            c.step(1e-3)
+        c.fmu.freeFMUstate(state)
+        assert c.log().count("input ecc_uef_fl was never set") == 1
+    finally:
+        c.free()
+
+
+def test_a_gap_the_uef_does_not_share_is_named(archive):
+    found = _warnings(archive, overrides=["vehicle.gap=0.0007"])
+    assert len(found) == 1 and "vehicle.gap = 0.0007 but uef_fl.air_gap = 0.0008" in found[0], found
+
+
+def test_step_multiples_make_the_coupling_stale_only_where_the_uef_lags_the_vehicle(archive):
+    uefs = {f"uef_{c}": 2 for c in CORNERS}
+    mode0 = ["vehicle.uef_linearisation=0"]
+    assert _warnings(archive, overrides=mode0, multiples={"uef_fl": 2}) != []
+    assert _warnings(archive, overrides=mode0, multiples={**uefs, "vehicle": 2}) == []
+    assert _warnings(archive, multiples={"uef_fl": 2}) == []  # the SSP's coupling re-expands

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import FMU_DIR, ROOT, built_fmu
 
+from orchestrator.algorithm import ALGORITHMS
 from orchestrator.convergence import convergence, reference_run, relative_errors
 from orchestrator.metrics import METRIC_KEYS
 from orchestrator.pack import pack
@@ -49,24 +50,28 @@ def test_reference_couples_the_uef_and_the_emc_switch_removes_it(archive):
 
 @pytest.fixture(scope="module")
 def study(archive):
-    """The default system (DMPC) at the default macro step, both couplings, against the reference."""
+    """The default system (DMPC) at the default macro step, every algorithm and both couplings,
+    against the reference."""
     return convergence(archive, scenario="const_20", stop_time=CONST_20_TEST, steps=[1e-3])
 
 
 @pytest.mark.slow
 def test_default_step_reproduces_the_reference_within_the_readmes_0_35_percent(study):
     assert study["default_step"] == 1e-3
-    jac = next(r for r in study["runs"] if r["coupling"] == "jacobian")
-    for key in METRIC_KEYS:  # README: within 0.35 % on every metric (measured here: <= 0.03 %)
-        assert abs(jac["rel_err"][key]) < 0.0035, (key, jac["rel_err"][key])
-    for corner, errs in jac["rel_err"]["corners"].items():
-        for key, e in errs.items():
-            assert abs(e) < 0.0035, (corner, key, e)
+    runs = [r for r in study["runs"] if r["coupling"] == "jacobian"]
+    assert sorted(r["algorithm"] for r in runs) == sorted(ALGORITHMS)
+    for jac in runs:  # README: within 0.35 % on every metric with Gauss-Seidel, 1 % with the others
+        bound = 0.0035 if jac["algorithm"] == "gauss-seidel" else 0.01
+        for key in METRIC_KEYS:
+            assert abs(jac["rel_err"][key]) < bound, (jac["algorithm"], key, jac["rel_err"][key])
+        for corner, errs in jac["rel_err"]["corners"].items():
+            for key, e in errs.items():
+                assert abs(e) < bound, (jac["algorithm"], corner, key, e)
 
 
 @pytest.mark.slow
 def test_interface_jacobian_beats_the_zero_order_hold_on_eccentricity(study):
-    by = {r["coupling"]: r for r in study["runs"]}
+    by = {r["coupling"]: r for r in study["runs"] if r["algorithm"] == "gauss-seidel"}
     jac, zoh = abs(by["jacobian"]["rel_err"]["re_rms"]), abs(by["zoh"]["rel_err"]["re_rms"])
     assert zoh > 3 * jac and zoh > 0.01  # the ZOH's numerical damping is real and large
     assert by["zoh"]["metrics"]["re_rms"] < study["reference"]["re_rms"]  # it understates RE

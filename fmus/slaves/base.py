@@ -63,6 +63,7 @@ _STRUCTURE = frozenset(
         "vars", "instance_name", "resources", "visible", "log_queue", "guid", "author", "license",
         "version", "copyright", "modelName", "description", "default_experiment", "declared",
         "_reals", "_buffered", "_outputs", "_fast_get", "_fast_set", "_views", "_inputs_set",
+        "_warned",
     )
 )  # fmt: skip
 _STATE_MAGIC = b"iwm-cosim FMU state 1\n"
@@ -188,7 +189,8 @@ class IwmSlave(Fmi2Slave):
         self._outputs: set[int] = set()
         self._fast_get: tuple | None = None  # last batched get: (vrs, indices, any output)
         self._fast_set: tuple | None = None
-        self._inputs_set: set[int] = set()  # value references the host has set (its wiring, not state)
+        self._inputs_set: set[int] = set()  # value references the host has set (its wiring)
+        self._warned: set[str] = set()  # keys of warn_once messages logged by this instance
         self._views: dict[tuple, np.ndarray] = {}
         self.model = None
         self._provisional: tuple | None = None  # (parameter values, model) in initialization mode
@@ -336,8 +338,16 @@ class IwmSlave(Fmi2Slave):
         return put
 
     def input_was_set(self, name: str) -> bool:
-        """Whether the host has set input ``name`` since instantiation (whether it is wired)."""
+        """Whether the host has set input ``name`` since instantiation, or in the run an FMU state
+        set here came from (whether it is wired)."""
         return self.declared[name].vr in self._inputs_set
+
+    def warn_once(self, key: str, message: str) -> None:
+        """Log ``message`` as a warning the first time this instance is given ``key`` (an FMU
+        state set later does not bring it back)."""
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log(message, Fmi2Status.warning)
 
     def fail(self, reason: str):
         """Log ``reason`` as an error and mark this instance failed (the first reason is kept)."""
@@ -488,6 +498,7 @@ class IwmSlave(Fmi2Slave):
 
     def _get_fmu_state(self) -> FmuState:
         attrs = {k: v for k, v in self.__dict__.items() if k not in _STRUCTURE}
+        attrs["_inputs_set"] = set(self._inputs_set)  # input values are state in FMI 2.0
         try:
             data = dump_state((attrs, self.reals.copy()))
         except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
@@ -511,6 +522,8 @@ class IwmSlave(Fmi2Slave):
             self.fail(f"fmi2SetFMUstate: the state cannot be restored: {type(exc).__name__}: {exc}")
             return
         self.reals[:] = reals  # in place: the views onto the buffer stay valid
+        # the inputs set in the state's run, with those set here (a cached batched set adds none)
+        self._inputs_set |= attrs.pop("_inputs_set", set())
         for name in [k for k in self.__dict__ if k not in _STRUCTURE and k not in attrs]:
             del self.__dict__[name]  # set after the state was taken
         self.__dict__.update(attrs)

@@ -7,15 +7,15 @@ of docs/design.md §5: over a macro step the stator force is ``f_k + k_k*(ecc(t)
 stiffness there. With ``uef_linearisation = 1`` they are re-expanded from the eccentricity the
 UEF was evaluated at (``ecc_uef_<c>``) by its cubic Taylor series (``f_uef``, ``k1_uef``,
 ``k2_uef``, ``k3_uef``): right in any master. With 0 ``f_uef``/``k_uef`` are taken as they are,
-right only when the master evaluated the UEF at ``ecc_k`` (Gauss-Seidel). ``k_uef = 0`` (and
-``k2_uef = k3_uef = 0``) is a plain zero-order hold. Only ``az`` and ``rcf`` depend directly on inputs
-(``f_act_*``, through the body's acceleration); every other output is a function of the state.
+right only when the master evaluated the UEF at ``ecc_k`` (Gauss-Seidel). A plain zero-order
+hold: ``k_uef = 0`` with 0, ``k1_uef = k2_uef = k3_uef = 0`` with 1. Only ``az`` and ``rcf``
+depend directly on inputs (``f_act_*``, through the body's acceleration); every other output is a
+function of the state.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pythonfmu.enums import Fmi2Status
 
 from ..models.road import RoadSpec, road_to_parameters
 from ..models.scenario import PAPER_SCENARIOS, scenario_to_parameters
@@ -196,8 +196,8 @@ LINEARISE_OWN, LINEARISE_INPUT = 0, 1
 LINEARISATION_TEXT = (
     "Where the UEF inputs were evaluated: 0 at the vehicle's eccentricity at the step's start (so "
     "exact only in a Gauss-Seidel master), 1 at the ecc_uef_<c> inputs, re-expanded from there to "
-    "the step's start with k1_uef..k3_uef (any master; an ecc_uef_<c> the host never set falls back "
-    "to 0, with a warning, a k1_uef_<c> never set to k_uef_<c>)"
+    "the step's start with k1_uef..k3_uef (any master; a corner whose ecc_uef_<c> the host never set "
+    "is taken as with 0, with a warning; a k1_uef_<c> never set is taken as k_uef_<c>)"
 )
 
 
@@ -238,7 +238,6 @@ class VehicleRoad(IwmSlave):
         self.declare(
             "uef_linearisation", "parameter", None, LINEARISATION_TEXT, start=LINEARISE_OWN, kind="Integer"
         )
-        self._fallback_warned: set[str] = set()
         for base, (unit, text) in INPUTS.items():
             for c in CORNERS:
                 self.declare(f"{base}_{c}", "input", unit, f"{text}, corner {c}", start=0.0)
@@ -283,14 +282,12 @@ class VehicleRoad(IwmSlave):
         if wired.all():
             return law
         for name in np.array(_CORNER_NAMES["ecc_uef"])[~wired]:
-            if name not in self._fallback_warned:
-                self._fallback_warned.add(name)
-                self.log(
-                    f"{self.instance_name}: uef_linearisation = 1 but input {name} was never set: "
-                    "taking f_uef and k_uef there as evaluated at the vehicle's eccentricity at the "
-                    "step's start (exact only in a Gauss-Seidel master); connect it to the UEF's ecc_eval",
-                    Fmi2Status.warning,
-                )
+            self.warn_once(
+                name,
+                f"{self.instance_name}: uef_linearisation = 1 but input {name} was never set: "
+                "taking f_uef and k_uef there as evaluated at the vehicle's eccentricity at the "
+                "step's start (exact only in a Gauss-Seidel master); connect it to the UEF's ecc_eval",
+            )
         return LinearUef(np.where(wired, law.f0, f), np.where(wired, law.k, k), own)
 
     def update_outputs(self):
