@@ -19,6 +19,15 @@ def built_fmu(name: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def ssp() -> Path:
+    """The project's archive as `make ssp` built it (a module's own ``ssp`` fixture overrides)."""
+    path = SSP_DIR / "IwmEv.ssp"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: run `make ssp` (make test does)")
+    return path
+
+
 _FMU_FILES: dict = {}  # (FMU path, extraction folder) -> orchestrator.slave.FmuFile, shared
 
 

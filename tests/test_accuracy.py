@@ -10,14 +10,10 @@ benchmarks/study_algorithms.py; test_reference.py checks the default system on c
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import ROOT, SSP_DIR
+from test_tools import run_tool
 
 from orchestrator import metrics as met
 from orchestrator.algorithm import ALGORITHMS
@@ -31,13 +27,6 @@ TARGET = 0.01  # the README's and the issue's bar: every RMS metric, pooled and 
 SIGNALS = met.metric_signals() + ["vehicle.vzr_fl"]
 POINTWISE = ("vehicle.ecc_fl", "vehicle.vzr_fl", "vehicle.az")
 FIRST = 1.0  # s: the pointwise comparison's span (the issue's table)
-
-
-@pytest.fixture(scope="module")
-def ssp():
-    path = SSP_DIR / "IwmEv.ssp"
-    assert path.exists(), "run `make ssp`"
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -117,26 +106,6 @@ def test_pointwise_errors_are_the_tables(runs, reference):
             assert got == pytest.approx(value, rel=0.05), (algorithm, mode, s, got)
 
 
-def _tool(name: str, path, stop: float, tmp_path, **kwargs) -> np.ndarray:
-    out = tmp_path / f"{name}.npy"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "tests" / "tool_runs.py"),
-            name,
-            str(path),
-            repr(stop),
-            str(out),
-            json.dumps(kwargs),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return np.load(out)
-
-
 def _metrics(rows: np.ndarray, names: list[str], reference: dict) -> dict:
     """The metrics of a tool's recording (row k at k·H, k = 1..n) over the reference's window."""
     times = np.arange(1, len(rows) + 1) * 1e-3
@@ -153,7 +122,7 @@ def exported(ssp, tmp_path_factory):
 
 def test_libcosim_on_an_exported_archive_within_one_percent(exported, reference, tmp_path):
     stop = float(reference[True]["recording"].index[-1])
-    rows = _tool("libcosim", exported, stop, tmp_path, signals=met.metric_signals())
+    rows = run_tool("libcosim", exported, stop, tmp_path, signals=met.metric_signals())
     _within(_metrics(rows, met.metric_signals(), reference[True]), reference[True]["metrics"], "libcosim")
 
 
@@ -161,7 +130,7 @@ def test_ecos_on_an_exported_archive_within_one_percent(exported, reference, tmp
     """Ecos reads az before the step's new controller forces are set (README, the tools table):
     percents pointwise, nothing in the RMS metrics."""
     stop = float(reference[True]["recording"].index[-1])
-    rows = _tool("ecos", exported, stop, tmp_path, parameter_set="export", signals=met.metric_signals())
+    rows = run_tool("ecos", exported, stop, tmp_path, parameter_set="export", signals=met.metric_signals())
     _within(_metrics(rows, met.metric_signals(), reference[True]), reference[True]["metrics"], "Ecos")
 
 
@@ -169,7 +138,9 @@ def test_fmpy_simulate_ssp_on_an_exported_archive_within_one_percent(exported, r
     """fmpy starts every connector at 0 and labels a row with its step's start (README)."""
     stop = float(reference[True]["recording"].index[-1])
     params = "resources/fmpy_parameters.ssv"
-    rows = _tool("fmpy", exported, stop, tmp_path, step=1e-3, parameters=params, signals=met.metric_signals())
+    rows = run_tool(
+        "fmpy", exported, stop, tmp_path, step=1e-3, parameters=params, signals=met.metric_signals()
+    )
     df = pd.DataFrame(
         rows[:, 1:], columns=met.metric_signals(), index=pd.Index(rows[:, 0] + 1e-3, name="time")
     )

@@ -21,7 +21,6 @@ import ecospy  # noqa: F401 - the test extra has both; a missing tool fails here
 import libcosimpy  # noqa: F401
 import numpy as np
 import pytest
-from conftest import SSP_DIR
 from tool_runs import SIGNALS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,13 +42,6 @@ ECOS_FEEDTHROUGH = {
     ("SystemStructure", "vehicle.rcf"): 0.314,
 }
 ECOS_TOLERANCE = 0.03
-
-
-@pytest.fixture(scope="module")
-def ssp():
-    path = SSP_DIR / "IwmEv.ssp"
-    assert path.exists(), "run `make ssp`"
-    return path
 
 
 @pytest.fixture(scope="module")

@@ -196,16 +196,23 @@ def test_scenario_from_parameters_alone(fmu, unzipdir):
         run.free()
 
 
-def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir):
+@pytest.mark.parametrize(
+    "params, reason",
+    [
+        (dict(contact_stiffness=1e11), "contact is too fast for h_max"),
+        (dict(uef_linearisation=2), "uef_linearisation must be 0 or 1, got 2"),
+    ],
+)
+def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir, params, reason):
     from orchestrator.errors import SimulationError
 
-    run = FmuRunner(fmu, "bad", unzipdir).init(contact_stiffness=1e11)
+    run = FmuRunner(fmu, "bad", unzipdir).init(**params)
     try:
         with pytest.raises(SimulationError, match="discard"):
             run.step(1e-3)
     finally:
         run.free()
-    assert "contact is too fast for h_max" in run.log()
+    assert reason in run.log()
 
 
 @pytest.mark.parametrize("track_width", [1.33, 1.5])

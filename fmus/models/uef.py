@@ -593,7 +593,7 @@ class UefModel:
         if not math.isfinite(ecc):
             raise ValueError(f"ecc must be finite, got {ecc!r}")
         e = min(max(ecc, -g.air_gap), g.air_gap)
-        return e / g.delta_ne, abs(ecc) >= g.air_gap, abs(ecc) > g.air_gap
+        return e, e / g.delta_ne, abs(ecc) >= g.air_gap, abs(ecc) > g.air_gap
 
     def evaluate(self, ecc: float, i_a: float, i_b: float, i_c: float, theta_e: float) -> UefResult:
         """UEF at eccentricity ``ecc`` (m), phase currents (A) and rotor angle ``theta_e`` (rad).
@@ -602,7 +602,7 @@ class UefModel:
         held at its value at ±δ0 and the stiffness is 0, the derivative of the clamped force; at
         exactly ±δ0 the stiffness is the one-sided derivative from inside the gap.
         """
-        eps, clamped, beyond = self._clamp(float(ecc))
+        e, eps, clamped, beyond = self._clamp(float(ecc))
         for name, value in (("i_a", i_a), ("i_b", i_b), ("i_c", i_c), ("theta_e", theta_e)):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
@@ -612,7 +612,6 @@ class UefModel:
             f, fx, df, d2f, d3f = self._evaluate_full(eps, i_a, i_b, i_c, theta_e)
         d = self.geometry.delta_ne
         k1, k2, k3 = df / d, d2f / (d * d), d3f / (d * d * d)
-        e = min(max(float(ecc), -self.geometry.air_gap), self.geometry.air_gap)
         return UefResult(f, fx, 0.0 if beyond else k1, eps, clamped, e, k1, k2, k3)
 
     def _evaluate_fast(self, eps, i_a, i_b, i_c, theta_e):
@@ -695,7 +694,7 @@ class UefModel:
         slotted = self.slotting if slotted is None else bool(slotted)
         if slotted and not self.slotting:
             raise ValueError("this model was built without slotting")
-        eps, _, _ = self._clamp(float(ecc))
+        _, eps, _, _ = self._clamp(float(ecc))
         fields = self._fields if r == self.radius else _Fields(self, r)
         b = fields.pm(theta_e) + np.array((i_a, i_b, i_c)) @ fields.arm
         if slotted:

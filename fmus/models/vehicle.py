@@ -129,9 +129,10 @@ class LinearUef(NamedTuple):
         ``LinearUef(f, k1, ecc0)`` exactly.
         """
         ecc0 = np.asarray(ecc0, dtype=float)
-        d = np.clip(ecc0, -gap, gap) - ecc_eval
+        d = np.minimum(np.maximum(ecc0, -gap), gap) - ecc_eval  # every vehicle step: not np.clip's cost
         f0 = f + d * (k1 + d * (0.5 * k2 + d * (k3 / 6.0)))
-        k0 = np.where(np.abs(ecc0) > gap, 0.0, k1 + d * (k2 + d * (0.5 * k3)))
+        k0 = k1 + d * (k2 + d * (0.5 * k3))
+        k0[np.abs(ecc0) > gap] = 0.0
         return cls(f0, k0, ecc0)
 
 
