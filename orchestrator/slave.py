@@ -113,6 +113,7 @@ class FmuFile:
         self.label = label or str(self.path)
         self._own_tmp = tmpdir is None
         self.unzipdir: Path | None = None
+        self.fatal = False  # an instance returned fmi2Fatal: no FMI call on any of its instances
         if self.path.is_dir():
             raise UserError(f"{self.label}: not an FMU file (a folder)")
         with SspArchive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
@@ -227,6 +228,7 @@ class Slave:
         self.initialized = False
         self.freed = False
         self.failed = False
+        self.status = 0  # the worst fmi2Status a call returned (3 error, 4 fatal: see free)
         self._env = next(_NEXT_ID)
         _SLAVES[self._env] = weakref.ref(self)
         self._callbacks = fmi2CallbackFunctions()  # kept on self: it must outlive the instance
@@ -270,6 +272,9 @@ class Slave:
 
     def _fail(self, exc: FMICallException, what: str, time: float | None) -> SimulationError:
         self.failed = True
+        self.status = max(self.status, int(exc.status) if isinstance(exc.status, int) else 4)
+        if self.status >= 4:
+            self.fmu_file.fatal = True
         status = STATUS[exc.status] if 0 <= exc.status < len(STATUS) else exc.status
         at = f" at t={time:.9g} s" if time is not None else ""
         return SimulationError(
@@ -429,10 +434,21 @@ class Slave:
             raise self._fail(exc, what, None) from None
 
     def free(self) -> None:
-        """Terminate (if initialized) and free the instance; never raises, safe to call twice."""
+        """Terminate (if initialized) and free the instance; never raises, safe to call twice.
+
+        FMI 2.0 (section 4.2.4, the state machine) bounds what may follow a failure: after
+        ``fmi2Error`` only ``fmi2FreeInstance`` (no ``fmi2Terminate``); after ``fmi2Fatal`` no
+        call at all, on any instance of that FMU. pythonfmu's binary, for one, crashes in
+        ``fmi2Terminate`` after its ``do_step`` raised. A fatal instance is therefore left as it
+        is (its memory with it: the process is about to report the failure)."""
         if self.fmu is None or self.freed:
             return
-        if self.initialized:
+        self.freed = True
+        _SLAVES.pop(self._env, None)
+        if getattr(self.fmu_file, "fatal", False):
+            log.debug("%s: not freed: its FMU returned fmi2Fatal, after which FMI allows no call", self.name)
+            return
+        if self.initialized and self.status < 3:
             try:
                 self.fmu.terminate()
             except Exception:  # noqa: BLE001 - a failed instance may refuse; free it anyway
@@ -441,5 +457,3 @@ class Slave:
             self.fmu.freeInstance()
         except Exception:  # noqa: BLE001
             pass
-        self.freed = True
-        _SLAVES.pop(self._env, None)
