@@ -13,10 +13,12 @@ import contextlib
 import faulthandler
 import logging
 import math
+import os
 import signal
 import sys
 from collections.abc import Callable
 
+from . import interrupts
 from .algorithm import ALGORITHMS
 from .errors import SimulationError, UserError, one_line
 
@@ -266,7 +268,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("spec", metavar="SPEC", help="sweep spec (.toml or .json)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: local)")
-    p.add_argument("--workers", type=int, default=2, metavar="N", help="local worker processes (default 2)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="local worker processes (default 2; at most one per run and per CPU core)",
+    )
     p.add_argument("--out", metavar="DIR", help="write sweep.csv and sweep.json here")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_sweep)
@@ -337,6 +345,7 @@ def cmd_run(args) -> int:
     summary = result.summary()
     code = {"ok": 0, "interrupted": 130}.get(result.status, 1)
     if out:
+        progress.phase(f"writing the results to {out}")
         try:
             write_run(out, result, summary)
         except KeyboardInterrupt:  # the metrics must not say "ok" for results not all written
@@ -485,9 +494,14 @@ def cmd_sweep(args) -> int:
 
     from .metrics import METRIC_UNITS
     from .outputs import out_dir, save_json
-    from .sweep import read_spec, sweep
+    from .sweep import count_runs, local_workers, read_spec, sweep
 
-    spec = read_spec(args.spec)
+    spec = read_spec(args.spec)  # at most MAX_RUNS runs
+    workers = args.workers
+    if args.scheduler is None:
+        workers, note = local_workers(args.workers, count_runs(spec))
+        if note:
+            print(f"{PROG} sweep: note: {note}", file=sys.stderr, flush=True)
     out = out_dir(args.out) if args.out else None
 
     def progress(done, total, point):
@@ -499,7 +513,7 @@ def cmd_sweep(args) -> int:
             rows = sweep(
                 spec,
                 scheduler=args.scheduler,
-                workers=args.workers,
+                workers=workers,
                 progress=progress,
                 out_csv=out / "sweep.csv" if out else None,
             )
@@ -507,7 +521,7 @@ def cmd_sweep(args) -> int:
         interrupted = True
     if interrupted:
         where = f"; the finished points are in {out / 'sweep.csv'}" if out else ""
-        if out:
+        if out and (out / "sweep.csv").exists():  # not before the first point was set off
             rows = pd.read_csv(out / "sweep.csv").to_dict("records")
             save_json(out / "sweep.json", {"spec": spec.path, "points": rows, "status": "interrupted"})
         print(f"{PROG} sweep: interrupted{where}", file=sys.stderr)
@@ -642,6 +656,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     parser = build_parser()
     wants_json = "--json" in (sys.argv[1:] if argv is None else argv)
+    interrupts.reset()
     try:
         try:
             args = parser.parse_args(argv)
@@ -656,7 +671,15 @@ def main(argv: list[str] | None = None) -> int:
             from .runs import default_ssp
 
             args.ssp = str(default_ssp())
-        return args.func(args)
+        # the sweep's own process runs no FMU: Ctrl-C there stops it at once (its workers go too)
+        with interrupts.immediate() if args.func is cmd_sweep else interrupts.deferred():
+            code = args.func(args)
+        received = interrupts.requested()
+        if received is not None and code == 0:
+            name = signal.Signals(received).name
+            print(f"{PROG}: {name} received after the work was done: its results are whole", file=sys.stderr)
+            return 130
+        return code
     except UserError as exc:
         message = one_line(exc) or type(exc).__name__
         print(f"{PROG}: error: {message}", file=sys.stderr)
@@ -678,13 +701,19 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
-def _terminate(signum, frame):  # SIGTERM ends a run like Ctrl-C: instances freed, partial results kept
-    raise KeyboardInterrupt
+def _late(signum, frame):
+    """Before and after :func:`main`'s work (parsing, exiting), a signal ends the process at once:
+    nothing is running that would need stopping, and nothing is left to write."""
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    os._exit(130)
 
 
 def entry() -> None:
-    """The console script: :func:`main` with SIGTERM handled like Ctrl-C, and its exit code."""
-    signal.signal(signal.SIGTERM, _terminate)
+    """The console script: :func:`main` and its exit code. Ctrl-C and SIGTERM are handled alike
+    (:mod:`orchestrator.interrupts`): instances freed, what was recorded written, exit code 130."""
+    for s in interrupts.SIGNALS:
+        signal.signal(s, _late)
     faulthandler.enable()  # a crash in native code says so on stderr, with the Python stack
     sys.exit(main())
 

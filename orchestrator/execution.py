@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import algorithm as algo
+from . import interrupts
 from .errors import SimulationError, UserError
 from .slave import FmuFile, RealBuffer, Slave
 from .ssp import Parameter, ParameterBinding, System
@@ -440,11 +441,13 @@ class Execution:
             return
         t0 = self.start_time
         for comp in self.system.components:
+            interrupts.check()
             slave = Slave(comp.name, self.fmus[comp.name])
             self.slaves[comp.name] = slave
             slave.instantiate()
         self._build_units()
         for slave in self.slaves.values():
+            interrupts.check()
             slave.setup(t0, stop_time)
         for name, slave in self.slaves.items():
             values = [(pv.variable, pv.value) for (c, _), pv in self._values.items() if c == name]
@@ -453,6 +456,7 @@ class Execution:
                 slave.set_values(values, t0)
         self._propagate(t0, "in initialization mode")
         for name in self.order:
+            interrupts.check()
             slave = self.slaves[name]
             slave.exit_initialization(t0)
             if slave.has_error():  # our slaves build their models here: bad parameter values
@@ -572,12 +576,14 @@ class Execution:
             observer.sample(self.start_time)
         every = progress_every or max(1, n_steps // 100)
         rec = observer.every if observer is not None else 0
-        for k in range(n_steps):
-            self.macro_step(n_steps)
-            if rec and (k + 1) % rec == 0:
-                observer.sample(self.time)
-            if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
-                progress(k + 1, n_steps, self.time)
+        with interrupts.stepping():
+            for k in range(n_steps):
+                interrupts.check()
+                self.macro_step(n_steps)
+                if rec and (k + 1) % rec == 0:
+                    observer.sample(self.time)
+                if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
+                    progress(k + 1, n_steps, self.time)
         return n_steps
 
     def macro_step(self, n_steps: int) -> float:

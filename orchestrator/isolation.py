@@ -48,6 +48,7 @@ def _child_main() -> None:
     ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome and returns."""
     import faulthandler
 
+    from .interrupts import deferred
     from .runs import run
 
     faulthandler.enable()  # a crash in native code says so on the child's stderr
@@ -56,7 +57,8 @@ def _child_main() -> None:
     if with_progress:
         kwargs["progress"] = lambda k, n, t: _send(fd, ("progress", k, n, t))
     try:
-        message = ("result", run(ssp, **kwargs))
+        with deferred():  # the caller's Ctrl-C, passed on, is acted on between steps
+            message = ("result", run(ssp, **kwargs))
     except RunInterrupted as exc:
         message = ("interrupted", exc.result)
     except BaseException as exc:  # noqa: BLE001 - bad input and everything else go back to the caller

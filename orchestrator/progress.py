@@ -42,6 +42,14 @@ class Progress:
             )
             self.next_line = 100 * k // n // 10 * 10 + 10
 
+    def phase(self, text: str) -> None:
+        """One line on what the run does next (starting the FMUs, writing the results)."""
+        line = f"{self.label}: {text}"
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stderr)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()

@@ -296,6 +296,9 @@ def run(
         observer = Observer(signals, interval=interval, default=met.default_signals)
         error, exc = None, None
         start = time.perf_counter()
+        phase = getattr(progress, "phase", None)
+        if phase is not None:
+            phase(f"starting {len(ex.system.components)} FMU instances")
         try:
             ex.run(stop_time, observer=observer, progress=progress)
             status = "ok"

@@ -1,0 +1,250 @@
+"""A user's failing controller never crashes a run, and a signal at any moment keeps what was
+recorded (issue 24): each case through the command line, as a user meets it, asserting the exit
+code, the message, the files kept and an empty TMPDIR after."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import pytest
+from conftest import SSP_DIR
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+# The README's skyhook example with a failure switch: fail_mode 1 raises, 2 runs out of memory,
+# 3 blocks (sleeps) in do_step from fail_at on.
+_SWITCH = '''        if current_time >= self.fail_at - 1e-9 and self.fail_mode:
+            if self.fail_mode == 1:
+                raise RuntimeError("the user's controller gave up")
+            if self.fail_mode == 2:
+                raise MemoryError("the user's controller ran out of memory")
+            import time
+
+            time.sleep(600)
+'''
+
+
+def _controller_source() -> str:
+    text = (ROOT / "examples/skyhook/skyhook_controller.py").read_text()
+    text = text.replace("from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real", (
+        "from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real"
+    ))
+    text = text.replace("class SkyhookController(Fmi2Slave):", "class FailingController(Fmi2Slave):")
+    registers = '''        self.fail_mode, self.fail_at = 0, 0.0
+        self.register_variable(Integer("fail_mode", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed, description="failure switch"))
+        self.register_variable(Real("fail_at", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed, description="failure time [s]"))
+'''
+    text = text.replace("        inputs = list(BODY)", registers + "        inputs = list(BODY)", 1)
+    head = "    def do_step(self, current_time, step_size):\n"
+    assert head in text and "Integer" in text
+    return text.replace(head, head + _SWITCH, 1)
+
+
+@pytest.fixture(scope="module")
+def failing(tmp_path_factory) -> Path:
+    """The SSP as a folder with a variant ``Failing``: PID's wiring around the failing controller."""
+    base = tmp_path_factory.mktemp("failing")
+    folder = base / "ssp"
+    with zipfile.ZipFile(SSP_DIR / "IwmEv.ssp") as zf:
+        zf.extractall(folder)
+    script = base / "failing_controller.py"
+    script.write_text(_controller_source())
+    subprocess.run(
+        [str(BIN / "pythonfmu"), "build", "-f", str(script), "-d", str(folder / "resources")],
+        check=True,
+        capture_output=True,
+    )
+    shutil.copy(ROOT / "examples/skyhook/SkyhookController.ssv", folder / "resources/parameters/")
+    ssd = (folder / "Pid.ssd").read_text()
+    ssd = ssd.replace('name="Pid"', 'name="Failing"').replace("PidController.fmu", "FailingController.fmu")
+    (folder / "Failing.ssd").write_text(ssd.replace("PidController.ssv", "SkyhookController.ssv"))
+    return folder
+
+
+def _start(args: list, tmp: Path, **env) -> subprocess.Popen:
+    tmp.mkdir(parents=True, exist_ok=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", *map(str, args)],
+        cwd=ROOT,
+        env=dict(os.environ, TMPDIR=str(tmp), **env),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _finish(proc: subprocess.Popen, err: str = "", timeout: float = 300) -> tuple[int, str, str]:
+    try:
+        out, rest = proc.communicate(timeout=timeout)
+    finally:
+        proc.kill()
+    return proc.returncode, out, err + rest
+
+
+def _cli(args: list, tmp: Path, **env) -> tuple[int, str, str]:
+    return _finish(_start(args, tmp, **env))
+
+
+def _signal_at(proc: subprocess.Popen, marker: str, sig: int, *, delay: float = 0.0, again: float | None = None):
+    """Read stderr until a line containing ``marker``, send ``sig`` (``delay`` s later; once more
+    ``again`` s after that); returns the stderr read so far."""
+    seen = []
+    for line in proc.stderr:
+        seen.append(line)
+        if marker in line:
+            time.sleep(delay)
+            proc.send_signal(sig)
+            if again is not None:
+                time.sleep(again)
+                proc.send_signal(sig)
+            return "".join(seen)
+    raise AssertionError(f"no line with {marker!r} on stderr: {''.join(seen)}")
+
+
+def _assert_clean(tmp: Path) -> None:
+    left = sorted(p.name for p in tmp.iterdir())
+    assert not left, f"left in TMPDIR: {left}"
+
+
+def _recorded(out: Path) -> tuple[dict, int]:
+    import pandas as pd
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    rows = len(pd.read_parquet(out / "recording.parquet"))
+    assert len(pd.read_csv(out / "recording.csv")) == rows
+    return metrics, rows
+
+
+# -- row 1: a failing user FMU ends the run as a failed simulation ------------------------------------
+@pytest.mark.parametrize(
+    "mode, message",
+    [(1, "RuntimeError(\"the user's controller gave up\")"), (2, "MemoryError(\"the user's controller ran out")],
+)
+def test_a_raising_plain_pythonfmu_controller_is_a_failed_simulation(failing, tmp_path, mode, message):
+    out = tmp_path / "out"
+    args = ["run", failing, "--variant", "Failing", "--scenario", "const_20", "--stop-time", "0.3"]
+    args += ["--set", f"controller.fail_mode={mode}", "--set", "controller.fail_at=0.2"]
+    code, stdout, err = _cli([*args, "--out", out, "--json"], tmp_path / "tmp")
+    assert code == 1, err
+    assert "Segmentation fault" not in err and "Traceback" not in err
+    summary = json.loads(stdout)
+    assert summary["status"] == "failed" and message in summary["error"], summary
+    assert "controller (FailingController): fmi2DoStep returned fatal at t=0.2 s" in summary["error"]
+    assert f"simulation failed: controller (FailingController): fmi2DoStep returned fatal" in err
+    metrics, rows = _recorded(out)
+    assert metrics["status"] == "failed" and metrics["steps"] == 200
+    assert rows == 201  # t = 0 and every step up to the failure
+    _assert_clean(tmp_path / "tmp")
+
+
+def test_sigterm_while_a_user_do_step_blocks_stops_the_run_within_the_grace(failing, tmp_path):
+    from orchestrator.interrupts import GRACE_S
+
+    out = tmp_path / "out"
+    args = ["run", failing, "--variant", "Failing", "--scenario", "const_20", "--stop-time", "2"]
+    args += ["--set", "controller.fail_mode=3", "--set", "controller.fail_at=1.4", "--out", out]
+    proc = _start(args, tmp_path / "tmp")
+    # the progress line of step 1400, then the FMU's do_step at t=1.4 s blocks: a second later
+    err = _signal_at(proc, "70 %", signal.SIGTERM, delay=1.0)
+    start = time.monotonic()
+    code, _, err = _finish(proc, err, timeout=120)
+    assert code == 130, err
+    assert time.monotonic() - start < GRACE_S + 60  # the grace, plus writing, not the FMU's 600 s sleep
+    assert f"no macro step ended within {GRACE_S:g} s: stopping at once" in err
+    assert "Segmentation fault" not in err and "Traceback" not in err
+    metrics, rows = _recorded(out)
+    assert metrics["status"] == "interrupted" and rows == 1401
+
+
+def test_recording_a_variable_the_user_fmu_lacks_is_bad_input(failing, tmp_path):
+    args = ["run", failing, "--variant", "Failing", "--stop-time", "0.01", "--record", "controller.nothing"]
+    code, _, err = _cli(args, tmp_path / "tmp")
+    assert code == 2 and "signal 'controller.nothing': FailingController has no variable 'nothing'" in err
+    _assert_clean(tmp_path / "tmp")
+
+
+# -- rows 2-4: a signal at any phase of a run ------------------------------------------------------------
+PHASES = {  # marker on stderr -> (delay after it in s, whether the run had finished)
+    "start-up": ("starting 10 FMU instances", 0.5, False),
+    "stepping": ("50 %", 0.0, False),
+    "after the last step": ("100 %", 0.0, True),
+    "writing": ("writing the results to", 0.0, True),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("phase", list(PHASES))
+def test_a_signal_at_any_phase_exits_130_and_writes_what_was_recorded(ssp, tmp_path, phase, sig):
+    marker, delay, finished = PHASES[phase]
+    out = tmp_path / "out"
+    args = ["run", ssp, "--scenario", "const_20", "--stop-time", "1.2", "--out", out, "--json"]
+    proc = _start(args, tmp_path / "tmp")
+    err = _signal_at(proc, marker, sig, delay=delay)
+    code, stdout, err = _finish(proc, err)
+    assert code == 130, err
+    assert "Segmentation fault" not in err and "Traceback" not in err and "Exception ignored" not in err
+    name = signal.Signals(sig).name
+    assert f"{name} received" in err
+    metrics, rows = _recorded(out)
+    assert json.loads(stdout)["status"] == metrics["status"]
+    if finished:  # complete results, and the exit code says a signal came
+        assert metrics["status"] == "ok" and rows == 1201
+        assert f"{name} received after the work was done: its results are whole" in err
+    else:
+        assert metrics["status"] == "interrupted" and metrics["steps"] < 1200
+        # t = 0 and every step taken; nothing at all when stopped before initialization ended
+        assert rows == (metrics["steps"] + 1 if phase == "stepping" else 0) or rows == metrics["steps"] + 1
+        assert "interrupted at t=" in err
+    _assert_clean(tmp_path / "tmp")
+
+
+@pytest.mark.slow
+def test_sigint_while_the_kernels_compile_is_not_swallowed(ssp, tmp_path):
+    """With an empty cache the FMUs compile their numba kernels at instantiation (seconds): a
+    Ctrl-C there used to be raised inside llvmlite's __del__, swallowed, and the run went on."""
+    out = tmp_path / "out"
+    args = ["run", ssp, "--scenario", "const_20", "--stop-time", "1.2", "--out", out]
+    proc = _start(args, tmp_path / "tmp", IWM_COSIM_CACHE_DIR=str(tmp_path / "cache"))
+    err = _signal_at(proc, "starting 10 FMU instances", signal.SIGINT, delay=1.0)
+    code, _, err = _finish(proc, err)
+    assert code == 130, err
+    assert "Exception ignored" not in err and "Traceback" not in err
+    metrics, _ = _recorded(out)
+    assert metrics["status"] == "interrupted"
+    _assert_clean(tmp_path / "tmp")
+
+
+def test_a_second_signal_stops_at_once_and_says_so(failing, tmp_path):
+    out = tmp_path / "out"
+    args = ["run", failing, "--variant", "Failing", "--scenario", "const_20", "--stop-time", "2"]
+    args += ["--set", "controller.fail_mode=3", "--set", "controller.fail_at=1.4", "--out", out]
+    proc = _start(args, tmp_path / "tmp")
+    err = _signal_at(proc, "70 %", signal.SIGINT, delay=1.0, again=0.5)
+    code, _, err = _finish(proc, err, timeout=120)
+    assert code == 130 and "second interrupt: stopping at once" in err, err
+    assert "no macro step ended" not in err
+    metrics, rows = _recorded(out)
+    assert metrics["status"] == "interrupted" and rows == 1401
+    _assert_clean(tmp_path / "tmp")
+
+
+def test_progress_names_the_phases(ssp, tmp_path):
+    out = tmp_path / "out"
+    code, _, err = _cli(["run", ssp, "--scenario", "const_20", "--stop-time", "1", "--out", out], tmp_path / "t")
+    assert code == 0, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("run: ")]
+    assert lines[0] == "run: starting 10 FMU instances" and lines[-1] == f"run: writing the results to {out}"
+    assert re.match(r"run: 100 %  t=1 s  1000/1000 steps", lines[-2]), lines
