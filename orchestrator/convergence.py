@@ -19,6 +19,7 @@ import pandas as pd
 from . import metrics as met
 from .algorithm import ALGORITHMS
 from .errors import SimulationError, UserError
+from .execution import Execution
 from .runs import default_ssp, prepared, run
 
 __all__ = [
@@ -119,6 +120,30 @@ def worst_corner(err: dict) -> float:
     return max(values, default=0.0)
 
 
+def _check_steps(steps: list[float], reference_step: float, duration: float) -> None:
+    """Steps that cannot end well, refused before anything runs (a :class:`UserError`): a step
+    too small for the run (more than :attr:`Execution.MAX_STEPS <orchestrator.execution.Execution.MAX_STEPS>`
+    steps, which would run until killed), a co-simulation step that does not divide the
+    recording interval (the largest step), a reference step that does not divide it either."""
+    interval = steps[0]
+    options = [("--reference-step", reference_step)] + [("--steps", h) for h in steps]
+    for option, h in options:
+        if not (math.isfinite(h) and h > 0):
+            raise UserError(f"{option} {h!r}: a step must be a positive number of seconds")
+        n = duration / h
+        if n > Execution.MAX_STEPS:
+            raise UserError(
+                f"{option} {h!r} s: {n:.3g} steps over the {duration:g} s run, more than "
+                f"{Execution.MAX_STEPS:.0e}"
+            )
+        k = interval / h
+        if abs(k - round(k)) > 1e-9 * max(1.0, k):
+            raise UserError(
+                f"{option} {h!r} s does not divide the recording interval {interval!r} s (the largest "
+                "of --steps), at which every run's metrics are sampled"
+            )
+
+
 def convergence(
     ssp: str | Path | None = None,
     *,
@@ -150,10 +175,11 @@ def convergence(
     with prepared(ssp, variant=variant, scenario=scenario, overrides=overrides, stop_time=stop_time) as prep:
         prep.require_window("convergence")
         h_default = float(default_step if default_step is not None else prep.execution.step_size)
-        stop = prep.stop_time
+        stop, start = prep.stop_time, prep.execution.start_time
         label = prep.variant
     steps = sorted(steps or [h_default, h_default / 2, h_default / 4], reverse=True)
     interval = steps[0]
+    _check_steps(steps, reference_step, stop - start)
     common = dict(variant=variant, scenario=scenario, overrides=overrides, stop_time=stop)
     what = scenario or "default scenario"
     say(f"convergence: {label}, {what}, {stop:g} s; reference at {reference_step:g} s")

@@ -218,6 +218,7 @@ class Execution:
                 )
             fmu = by_source[comp.source]
             self.fmus[comp.name] = fmu
+            self._check_units(fmu)
             for c in comp.connectors.values():
                 var = fmu.variables.get(c.name)
                 where = f"{self.system.label}: component {comp.name!r} ({fmu.model_name})"
@@ -236,6 +237,18 @@ class Execution:
                         f"{where}: connector {c.name!r} has unit {c.unit!r} but the FMU's is {var.unit!r}"
                     )
         self._fmu_files = list(by_source.values())
+
+    def _check_units(self, fmu: FmuFile) -> None:
+        """A unit the SSD and the FMU both define must mean the same in both: connections are
+        checked by unit (``_same_unit``), so a redefined ``m`` would connect metres to seconds."""
+        for u in fmu.md.unitDefinitions:
+            if u.name in self.system.units:
+                ssd, own = unit_key(self.system.units[u.name]), unit_key(u.baseUnit)
+                if ssd != own:
+                    raise UserError(
+                        f"{self.system.label}: unit {u.name!r} is {ssd or 'dimensionless'} in the SSD's "
+                        f"Units but {own or 'dimensionless'} in {fmu.label}: one name, two units"
+                    )
 
     def _check_connections(self) -> None:
         label = self.system.label
@@ -651,12 +664,22 @@ def _same_unit(a: str | None, b: str | None, units: dict[str, dict]) -> bool:
         return True
     if a not in units or b not in units:
         return False
+    return unit_key(units[a]) == unit_key(units[b])
 
-    def norm(d: dict) -> dict:
-        out = {k: float(v) for k, v in d.items()}
-        return {k: v for k, v in out.items() if v != (1.0 if k == "factor" else 0.0)}
 
-    return norm(units[a]) == norm(units[b])
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def unit_key(definition) -> dict[str, float]:
+    """A unit's definition, comparable: base-unit exponents, factor and offset that differ from
+    the defaults, from an SSD's ``ssc:BaseUnit`` attributes (a dict) or an FMU's fmpy
+    ``BaseUnit`` (``None``: no base unit given, dimensionless)."""
+    if definition is None:
+        definition = {}
+    elif not isinstance(definition, dict):
+        definition = {k: getattr(definition, k) for k in (*_BASE, "factor", "offset")}
+    out = {k: float(v) for k, v in definition.items()}
+    return {k: v for k, v in out.items() if v != (1.0 if k == "factor" else 0.0)}
 
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int

@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import logging
+import re
 import shutil
 import tempfile
 import weakref
@@ -37,7 +38,7 @@ from fmpy.logging import addLoggerProxy
 from .errors import SimulationError, UserError, one_line
 from .ssp import SspArchive, parse_xml
 
-__all__ = ["FmuFile", "RealBuffer", "Slave", "resource_location"]
+__all__ = ["FmuFile", "RealBuffer", "Slave", "description_problems", "input_aliases", "resource_location"]
 
 log = logging.getLogger("orchestrator.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -99,6 +100,66 @@ def resource_location(unzipdir: str | Path, *, pythonfmu: bool) -> str:
     return "file://" + text
 
 
+# fmpy's findings the master can run with: a stock pythonfmu FMU lists no InitialUnknowns (the
+# master propagates values in initialization mode instead)
+TOLERATED = ("ModelStructure/InitialUnknowns",)
+_NAME = re.compile(
+    r"(?P<id>[A-Za-z_][A-Za-z_0-9]*(\[[0-9]+(,[0-9]+)*\])?(\.[A-Za-z_][A-Za-z_0-9]*(\[[0-9]+(,[0-9]+)*\])?)*)"
+)
+_DER = re.compile(r"der\((?P<id>.*?)(,[0-9]+)?\)")
+
+
+def _structured_name_ok(name: str) -> bool | None:
+    """Whether ``name`` follows FMI 2.0's structured naming grammar (section 2.2.9): decided
+    here for every name without a quoted part, ``None`` (ask fmpy's full parser) for the rest."""
+    if "'" in name:
+        return None
+    m = _DER.fullmatch(name)
+    return _NAME.fullmatch(m.group("id") if m else name) is not None
+
+
+def description_problems(md) -> list[str]:
+    """What is wrong with a model description that the master must not run with: fmpy's checks
+    of ``iwm-cosim validate`` (ModelStructure listing exactly the outputs, start values,
+    causality/variability/initial combinations, units, unique and legal names), less the
+    :data:`TOLERATED` ones, and an input aliased to another variable (one valueReference: the
+    master would feed the input into that variable, a force read back as something else).
+
+    fmpy's name check is a general parser that costs about 0.5 s per FMU of ours; names without
+    a quoted part are checked by :func:`_structured_name_ok` instead, the same grammar."""
+    from fmpy.validation import _validate_variable_names, validate_model_description
+
+    found = validate_model_description(md, validate_model_structure=True)
+    problems = [p for p in found if not p.startswith(TOLERATED)]
+    if md.variableNamingConvention == "structured":
+        verdicts = {v.name: _structured_name_ok(v.name) for v in md.modelVariables}
+        for name, ok in verdicts.items():
+            if ok is False:
+                problems.append(f'"{name}" is not a legal variable name for naming convention "structured"')
+        if None in verdicts.values():
+            problems += _validate_variable_names(md)
+    else:
+        problems += _validate_variable_names(md)
+    return problems + input_aliases(md)
+
+
+def input_aliases(md) -> list[str]:
+    """An input that shares its valueReference (and type) with another variable, named."""
+    problems = []
+    by_ref: dict[tuple[str, int], list] = {}
+    for v in md.modelVariables:
+        by_ref.setdefault((v.type, v.valueReference), []).append(v)
+    for (kind, vr), group in by_ref.items():
+        inputs = [v for v in group if v.causality == "input"]
+        if inputs and len(group) > 1:
+            others = ", ".join(f"{v.name!r} ({v.causality})" for v in group if v is not inputs[0])
+            problems.append(
+                f"input {inputs[0].name!r} shares {kind} valueReference {vr} with {others}: setting "
+                "the input would set them too"
+            )
+    return problems
+
+
 class FmuFile:
     """A checked FMU file, extracted once: model description and variables by name.
 
@@ -106,9 +167,13 @@ class FmuFile:
         path: the ``.fmu`` file.
         label: how the FMU is named in messages (e.g. its member name in the SSP).
         tmpdir: where to extract it (default: a new temporary folder, removed by :meth:`close`).
+        check: refuse a model description with :func:`description_problems` (``False``: for
+            ``iwm-cosim validate``, which lists them all).
     """
 
-    def __init__(self, path: str | Path, *, label: str | None = None, tmpdir: Path | None = None):
+    def __init__(
+        self, path: str | Path, *, label: str | None = None, tmpdir: Path | None = None, check: bool = True
+    ):
         self.path = Path(path)
         self.label = label or str(self.path)
         self._own_tmp = tmpdir is None
@@ -147,6 +212,11 @@ class FmuFile:
                 raise UserError(f"{self.label}: invalid modelDescription.xml: {reason}") from None
             if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
                 raise UserError(f"{self.label}: not an FMI 2.0 co-simulation FMU")
+            problems = description_problems(self.md) if check else []
+            if problems:
+                n = len(problems) - 1
+                more = f" (and {n} more: iwm-cosim validate lists them)" if n else ""
+                raise UserError(f"{self.label}: invalid modelDescription.xml: {problems[0]}{more}")
             self._check_members(names, slave_module)
             self.resource_location = resource_location(self.unzipdir, pythonfmu=self.stock_pythonfmu)
         except BaseException:

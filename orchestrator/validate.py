@@ -17,11 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import UserError, one_line
+from .slave import TOLERATED
 
 __all__ = ["Report", "TOLERATED", "validate", "fmu_problems"]
 
-# fmpy validation messages (prefixes) the orchestrator can run with
-TOLERATED = ("ModelStructure/InitialUnknowns",)
 
 
 @dataclass
@@ -54,20 +53,24 @@ def fmu_problems(fmu, label: str) -> tuple[list[str], list[str]]:
     warnings) naming the FMU by ``label``."""
     from fmpy.validation import validate_fmu
 
+    from .slave import input_aliases
+
     errors, warnings = [], []
     for problem in validate_fmu(str(fmu.unzipdir)):
         text = f"{label}: {one_line(problem).replace(str(fmu.unzipdir), label)}"
         (warnings if problem.startswith(TOLERATED) else errors).append(text)
+    errors += [f"{label}: {problem}" for problem in input_aliases(fmu.md)]
     return errors, warnings
 
 
 def _validate_fmu(path: str, report: Report) -> None:
     from .slave import FmuFile
 
-    if not Path(path).is_file():
+    if not Path(path).exists():
         report.errors.append(f"{path}: no such FMU")
         return
-    f = FmuFile(path)  # member checks (every member read), DOCTYPE refusal, extraction
+    # a folder, a FIFO or a device is refused by FmuFile (its SspArchive) before it is opened
+    f = FmuFile(path, check=False)  # member checks (every member read), DOCTYPE refusal, extraction
     try:
         errors, warnings = fmu_problems(f, path)
     finally:

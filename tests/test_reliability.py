@@ -23,7 +23,7 @@ BIN = Path(sys.executable).parent
 
 # The README's skyhook example with a failure switch: fail_mode 1 raises, 2 runs out of memory,
 # 3 blocks (sleeps) in do_step from fail_at on.
-_SWITCH = '''        if current_time >= self.fail_at - 1e-9 and self.fail_mode:
+_SWITCH = """        if current_time >= self.fail_at - 1e-9 and self.fail_mode:
             if self.fail_mode == 1:
                 raise RuntimeError("the user's controller gave up")
             if self.fail_mode == 2:
@@ -31,21 +31,22 @@ _SWITCH = '''        if current_time >= self.fail_at - 1e-9 and self.fail_mode:
             import time
 
             time.sleep(600)
-'''
+"""
 
 
 def _controller_source() -> str:
     text = (ROOT / "examples/skyhook/skyhook_controller.py").read_text()
-    text = text.replace("from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real", (
-        "from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real"
-    ))
+    text = text.replace(
+        "from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real",
+        ("from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real"),
+    )
     text = text.replace("class SkyhookController(Fmi2Slave):", "class FailingController(Fmi2Slave):")
-    registers = '''        self.fail_mode, self.fail_at = 0, 0.0
+    registers = """        self.fail_mode, self.fail_at = 0, 0.0
         self.register_variable(Integer("fail_mode", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed, description="failure switch"))
         self.register_variable(Real("fail_at", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="failure time [s]"))
-'''
+"""
     text = text.replace("        inputs = list(BODY)", registers + "        inputs = list(BODY)", 1)
     head = "    def do_step(self, current_time, step_size):\n"
     assert head in text and "Integer" in text
@@ -97,7 +98,9 @@ def _cli(args: list, tmp: Path, **env) -> tuple[int, str, str]:
     return _finish(_start(args, tmp, **env))
 
 
-def _signal_at(proc: subprocess.Popen, marker: str, sig: int, *, delay: float = 0.0, again: float | None = None):
+def _signal_at(
+    proc: subprocess.Popen, marker: str, sig: int, *, delay: float = 0.0, again: float | None = None
+):
     """Read stderr until a line containing ``marker``, send ``sig`` (``delay`` s later; once more
     ``again`` s after that); returns the stderr read so far."""
     seen = []
@@ -130,7 +133,10 @@ def _recorded(out: Path) -> tuple[dict, int]:
 # -- row 1: a failing user FMU ends the run as a failed simulation ------------------------------------
 @pytest.mark.parametrize(
     "mode, message",
-    [(1, "RuntimeError(\"the user's controller gave up\")"), (2, "MemoryError(\"the user's controller ran out")],
+    [
+        (1, 'RuntimeError("the user\'s controller gave up")'),
+        (2, "MemoryError(\"the user's controller ran out"),
+    ],
 )
 def test_a_raising_plain_pythonfmu_controller_is_a_failed_simulation(failing, tmp_path, mode, message):
     out = tmp_path / "out"
@@ -142,7 +148,7 @@ def test_a_raising_plain_pythonfmu_controller_is_a_failed_simulation(failing, tm
     summary = json.loads(stdout)
     assert summary["status"] == "failed" and message in summary["error"], summary
     assert "controller (FailingController): fmi2DoStep returned fatal at t=0.2 s" in summary["error"]
-    assert f"simulation failed: controller (FailingController): fmi2DoStep returned fatal" in err
+    assert "simulation failed: controller (FailingController): fmi2DoStep returned fatal" in err
     metrics, rows = _recorded(out)
     assert metrics["status"] == "failed" and metrics["steps"] == 200
     assert rows == 201  # t = 0 and every step up to the failure
@@ -243,8 +249,103 @@ def test_a_second_signal_stops_at_once_and_says_so(failing, tmp_path):
 
 def test_progress_names_the_phases(ssp, tmp_path):
     out = tmp_path / "out"
-    code, _, err = _cli(["run", ssp, "--scenario", "const_20", "--stop-time", "1", "--out", out], tmp_path / "t")
+    code, _, err = _cli(
+        ["run", ssp, "--scenario", "const_20", "--stop-time", "1", "--out", out], tmp_path / "t"
+    )
     assert code == 0, err
     lines = [ln for ln in err.splitlines() if ln.startswith("run: ")]
     assert lines[0] == "run: starting 10 FMU instances" and lines[-1] == f"run: writing the results to {out}"
     assert re.match(r"run: 100 %  t=1 s  1000/1000 steps", lines[-2]), lines
+
+
+# -- row 10: steps that would run until killed are bad input, before anything runs ---------------------
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        (
+            ["--reference-step", "1e-300"],
+            "--reference-step 1e-300 s: 1.5e+300 steps over the 1.5 s run, more than 1e+09",
+        ),
+        (["--steps", "1e-300"], "--steps 1e-300 s: 1.5e+300 steps over the 1.5 s run, more than 1e+09"),
+        (
+            ["--reference-step", "3e-4"],
+            "--reference-step 0.0003 s does not divide the recording interval 0.001 s",
+        ),
+        (["--steps", "1e-3,7e-4"], "--steps 0.0007 s does not divide the recording interval 0.001 s"),
+    ],
+)
+def test_convergence_steps_that_cannot_end_well_are_bad_input(ssp, tmp_path, option, message):
+    args = ["convergence", ssp, "--scenario", "const_20", "--stop-time", "1.5", *option]
+    code, _, err = _cli(args, tmp_path / "tmp")
+    assert code == 2 and message in err, err
+    assert "reference:" not in err  # refused before the reference ran
+    _assert_clean(tmp_path / "tmp")
+
+
+# -- rows 17-18: run holds FMUs to what validate checks --------------------------------------------------
+def _edited_fmu(source: Path, dest: Path, edit) -> Path:
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                text = data.decode()
+                changed = edit(text)
+                assert changed != text
+                data = changed.encode()
+            zout.writestr(info, data)
+    return dest
+
+
+_EXTRA_OUTPUT = (
+    "\t</ModelVariables>",
+    '\t\t<ScalarVariable name="z" valueReference="9" causality="output" variability="continuous" '
+    'initial="calculated">\n\t\t\t<Real unit="m"/>\n\t\t</ScalarVariable>\n\t</ModelVariables>',
+)
+LIES = {
+    "an output not in ModelStructure": (
+        lambda md: md.replace(*_EXTRA_OUTPUT),
+        'ModelStructure/Outputs must have exactly one entry for each variable with causality="output"',
+    ),
+    "an output with an input's valueReference": (
+        lambda md: md.replace('name="y" valueReference="3"', 'name="y" valueReference="2"'),
+        "input 'u' shares Real valueReference 2 with 'y' (output): setting the input would set them too",
+    ),
+}
+
+
+@pytest.mark.parametrize("lie", list(LIES))
+def test_a_lying_model_description_is_refused_by_run_as_by_validate(tmp_path, lie):
+    from fixtures import sspkit as kit
+    from test_hostile_inputs import _ssd
+
+    edit, message = LIES[lie]
+    fmus = kit.build_all(tmp_path / "fmus")
+    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", edit)
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
+    for command in (["validate", folder], ["validate", fmus["ToyGain"]], ["run", folder]):
+        code, _, err = _cli(command, tmp_path / "tmp")
+        assert code == 2, (command, err)
+        assert message in err and "ToyGain.fmu" in err, (command, err)
+    _assert_clean(tmp_path / "tmp")
+
+
+def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path):
+    from fixtures import sspkit as kit
+    from test_hostile_inputs import _ssd
+
+    fmus = kit.build_all(tmp_path / "fmus")
+    ssd = (
+        _ssd()
+        .decode()
+        .replace(
+            '<ssc:Unit name="m">\n      <ssc:BaseUnit m="1"', '<ssc:Unit name="m">\n      <ssc:BaseUnit s="1"'
+        )
+    )
+    assert 'name="m">\n      <ssc:BaseUnit s="1"' in ssd
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd.encode()})
+    for command in ("validate", "run"):
+        code, _, err = _cli([command, folder], tmp_path / "tmp")
+        assert code == 2, err
+        assert "unit 'm' is {'s': 1.0} in the SSD's Units but {'m': 1.0} in " in err, err
+        assert "one name, two units" in err
+    _assert_clean(tmp_path / "tmp")
