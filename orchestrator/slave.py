@@ -8,6 +8,7 @@ instances share it.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import itertools
 import logging
 import re
@@ -38,7 +39,15 @@ from fmpy.logging import addLoggerProxy
 from .errors import SimulationError, UserError, one_line
 from .ssp import SspArchive, parse_xml
 
-__all__ = ["FmuFile", "RealBuffer", "Slave", "description_problems", "input_aliases", "resource_location"]
+__all__ = [
+    "FmuFile",
+    "RealBuffer",
+    "Slave",
+    "description_problems",
+    "input_aliases",
+    "resource_location",
+    "share_extractions",
+]
 
 log = logging.getLogger("orchestrator.fmu")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -160,6 +169,22 @@ def input_aliases(md) -> list[str]:
     return problems
 
 
+_SHARED: dict | None = None
+
+
+def share_extractions(root: str | Path) -> None:
+    """From now on in this process, extract each FMU (by the sha256 of its file) once, into a
+    folder under ``root``, and keep it there for later runs (removing ``root`` is the caller's).
+
+    For a process that runs many systems, a sweep's worker: every run extracts its FMUs to a new
+    folder, and a binary loaded from a new path is loaded anew -- and pythonfmu's binaries, ours
+    included, are never unloaded (``dlclose`` leaves them mapped), so each run would leave about
+    1 MB behind. From one folder the dynamic linker hands back the library already loaded."""
+    global _SHARED
+    Path(root).mkdir(parents=True, exist_ok=True)
+    _SHARED = {"root": str(root), "dirs": {}}
+
+
 class FmuFile:
     """A checked FMU file, extracted once: model description and variables by name.
 
@@ -179,8 +204,20 @@ class FmuFile:
         self._own_tmp = tmpdir is None
         self.unzipdir: Path | None = None
         self.fatal = False  # an instance returned fmi2Fatal: no FMI call on any of its instances
+        self._digest = None
         if self.path.is_dir():
             raise UserError(f"{self.label}: not an FMU file (a folder)")
+        shared = None
+        if _SHARED is not None:  # one extraction per content for the process (share_extractions)
+            with open(self.path, "rb") as f:
+                self._digest = hashlib.file_digest(f, "sha256").hexdigest()
+            shared = _SHARED["dirs"].get(self._digest)
+            if shared is None:
+                tmpdir = Path(_SHARED["root"]) / self._digest[:16]
+                shutil.rmtree(tmpdir, ignore_errors=True)  # a previous, unfinished extraction
+            else:
+                tmpdir = shared
+            self._own_tmp = False
         with SspArchive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
             if "modelDescription.xml" not in zf:
                 raise UserError(f"{self.label}: not an FMU (no modelDescription.xml)")
@@ -198,9 +235,10 @@ class FmuFile:
             # the member, before any native code runs
             self.unzipdir = Path(tmpdir) if tmpdir is not None else Path(tempfile.mkdtemp(prefix="iwm_fmu_"))
             try:
-                self.unzipdir.mkdir(parents=True, exist_ok=True)
-                for name in sorted(names):
-                    zf.file(name, self.unzipdir)
+                if shared is None:
+                    self.unzipdir.mkdir(parents=True, exist_ok=True)
+                    for name in sorted(names):
+                        zf.file(name, self.unzipdir)
             except BaseException:
                 self.close()
                 raise
@@ -224,6 +262,8 @@ class FmuFile:
             raise
         self.model_name = self.md.modelName
         self.variables = {v.name: v for v in self.md.modelVariables}
+        if self._digest is not None:
+            _SHARED["dirs"][self._digest] = self.unzipdir
 
     def _check_members(self, names: set[str], slave_module: str | None) -> None:
         """What loading needs, checked before any native code runs: the binary for this platform
@@ -259,6 +299,8 @@ class FmuFile:
     def close(self) -> None:
         if self._own_tmp and self.unzipdir is not None:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
+        if self.fatal and _SHARED is not None:  # its binary's state is not to be trusted again
+            _SHARED["dirs"].pop(self._digest, None)
 
 
 class RealBuffer:

@@ -29,10 +29,20 @@ its own FMUs), per scenario and ``emc`` value. The results table has one row per
 (emc, scenario, point) whatever the scheduling: the swept values, ``emc``, ``scenario``,
 ``status`` and every metric (SI units). Needs the ``sweep`` extra
 (``pip install 'iwm-cosim[sweep]'``).
+
+Limits: a SPEC is read only if it is a regular file of at most
+:data:`orchestrator.files.MAX_TEXT_BYTES` (a device or a FIFO is refused by name, a table nested
+too deeply is bad input), and a sweep has at most :data:`MAX_RUNS` runs (points × scenarios ×
+``emc`` values, counted before anything is built). A local cluster has at most one worker per
+run and per CPU core (:func:`local_workers`); at most two runs per worker thread are handed to
+Dask at a time, more as they finish. While the sweep runs, its CSV table is a log, one row
+appended per finished run (in the order they finish, with its grid-order index in the ``run``
+column); at the end, or on an interrupt, it is replaced by the whole table in grid order.
 """
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import logging
@@ -40,13 +50,32 @@ import math
 import os
 import tempfile
 import tomllib
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .errors import UserError, one_line
+from .files import atomic_path, read_limited
 
-__all__ = ["SweepSpec", "read_spec", "points", "run_point", "check_spec", "row", "write_csv", "sweep"]
+__all__ = [
+    "MAX_RUNS",
+    "SweepSpec",
+    "read_spec",
+    "count_runs",
+    "check_runs",
+    "points",
+    "iter_points",
+    "local_workers",
+    "run_point",
+    "check_spec",
+    "row",
+    "write_csv",
+    "sweep",
+]
+
+MAX_RUNS = 100_000  # runs (points × scenarios × emc values) in one sweep
+_IN_FLIGHT_PER_THREAD = 2  # runs handed to Dask at a time, per worker thread
 
 _KEYS = {"ssp", "variant", "scenario", "stop_time", "step", "emc", "set", "grid", "points"}
 
@@ -68,18 +97,18 @@ class SweepSpec:
 
 
 def read_spec(path: str | Path) -> SweepSpec:
-    """Parse and check a SPEC file; errors name the file and the entry."""
+    """Parse and check a SPEC file; errors name the file and the entry. A SPEC that is not a
+    regular file of bounded size, is nested too deeply, or has more than :data:`MAX_RUNS` runs
+    is a :class:`UserError` too."""
     p = Path(path)
+    text = read_limited(p, f"sweep spec {p}")  # a device, a FIFO or a runaway file: refused by name
+    kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
     try:
-        text = p.read_bytes()
-    except OSError as exc:
-        raise UserError(f"sweep spec {p}: cannot read: {exc.strerror}") from None
-    try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else tomllib.loads(text.decode())
+        data = json.loads(text) if kind == "JSON" else tomllib.loads(text.decode())
+    except RecursionError:
+        raise UserError(f"sweep spec {p}: not valid {kind}: nested too deeply") from None
     except (ValueError, UnicodeDecodeError) as exc:
-        raise UserError(
-            f"sweep spec {p}: not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {exc}"
-        ) from None
+        raise UserError(f"sweep spec {p}: not valid {kind}: {exc}") from None
     if not isinstance(data, dict):
         raise UserError(f"sweep spec {p}: the top level must be a table")
     unknown = sorted(set(data) - _KEYS)
@@ -113,7 +142,7 @@ def read_spec(path: str | Path) -> SweepSpec:
         ssp = str(default_ssp())
     if not Path(ssp).is_absolute() and not Path(ssp).exists() and (p.parent / ssp).exists():
         ssp = str(p.parent / ssp)  # relative to the spec when it is not relative to the cwd
-    return SweepSpec(
+    spec = SweepSpec(
         path=str(p),
         grid={k: list(v) for k, v in grid.items()},
         ssp=ssp,
@@ -125,6 +154,8 @@ def read_spec(path: str | Path) -> SweepSpec:
         emc=emc,
         fixed=tuple(fixed),
     )
+    check_runs(spec)
+    return spec
 
 
 def _swept(p: Path, data: dict) -> dict[str, list]:
@@ -166,26 +197,78 @@ def _swept(p: Path, data: dict) -> dict[str, list]:
     return grid
 
 
-def points(spec: SweepSpec) -> list[dict]:
-    """The runs in order: ``{"emc": bool, "scenario": name or None, "values": {name: value}}``."""
-    names = list(spec.grid)
+def _combos(spec: SweepSpec) -> int:
+    """How many points (sets of swept values) ``spec`` has, counted, not listed."""
     if spec.design:
-        combos = list(zip(*(spec.grid[n] for n in names), strict=True))
-    else:
-        combos = list(itertools.product(*(spec.grid[n] for n in names)))
-    return [
-        {"emc": emc, "scenario": scenario, "values": dict(zip(names, combo, strict=True))}
-        for emc in spec.emc
-        for scenario in spec.scenarios
-        for combo in combos
-    ]
+        return min((len(v) for v in spec.grid.values()), default=0)
+    return math.prod(len(v) for v in spec.grid.values())
 
 
-def run_point(spec: SweepSpec, point: dict) -> dict:
+def count_runs(spec: SweepSpec) -> int:
+    """How many runs ``spec`` makes (points × scenarios × ``emc`` values), without listing them."""
+    return _combos(spec) * len(spec.scenarios) * len(spec.emc)
+
+
+def check_runs(spec: SweepSpec) -> int:
+    """:func:`count_runs`, or a :class:`UserError` naming the spec when it is above :data:`MAX_RUNS`."""
+    n = count_runs(spec)
+    if n > MAX_RUNS:
+        raise UserError(
+            f"sweep spec {spec.path}: {n} runs ({_combos(spec)} points × {len(spec.scenarios)} "
+            f"scenario(s) × {len(spec.emc)} emc value(s)), more than the {MAX_RUNS} allowed: "
+            "split it into several sweeps"
+        )
+    return n
+
+
+def iter_points(spec: SweepSpec) -> Iterator[dict]:
+    """The runs of :func:`points`, one at a time, in the same order (nothing listed up front)."""
+    names = list(spec.grid)
+    for emc in spec.emc:
+        for scenario in spec.scenarios:
+            if spec.design:
+                combos = zip(*(spec.grid[n] for n in names), strict=True)
+            else:
+                combos = itertools.product(*(spec.grid[n] for n in names))
+            for combo in combos:
+                yield {"emc": emc, "scenario": scenario, "values": dict(zip(names, combo, strict=True))}
+
+
+def points(spec: SweepSpec) -> list[dict]:
+    """The runs in order: ``{"emc": bool, "scenario": name or None, "values": {name: value}}``
+    (at most :data:`MAX_RUNS`: :func:`check_runs` first)."""
+    check_runs(spec)
+    return list(iter_points(spec))
+
+
+def local_workers(requested: int, runs: int) -> tuple[int, str | None]:
+    """The number of worker processes of a local cluster for ``runs`` runs: ``requested``, at most
+    one per run and one per CPU core; and a note saying so when it is fewer than ``requested``
+    (else ``None``). ``requested`` below 1 is a :class:`UserError`."""
+    if requested < 1:
+        raise UserError(f"--workers {requested}: must be at least 1")
+    cores = os.cpu_count() or 1
+    n = max(1, min(requested, runs, cores))
+    if n == requested:
+        return n, None
+    return n, (
+        f"--workers {requested} capped to {n} ({runs} run{'s' * (runs != 1)}, "
+        f"{cores} core{'s' * (cores != 1)})"
+    )
+
+
+def run_point(spec: SweepSpec, point: dict, tmpdir: str | None = None) -> dict:
     """One point (on a worker): the run's status, error and metrics (no recording). Never raises:
-    bad input is status ``error``, any other exception ``failed`` with its type and message."""
+    bad input is status ``error``, any other exception ``failed`` with its type and message.
+
+    ``tmpdir``: the worker process's temporary folder from now on (the sweep's scratch folder on
+    a local cluster, removed with it: what a killed worker leaves goes with it)."""
     from .runs import run
 
+    if tmpdir is not None and tempfile.tempdir != tmpdir:
+        os.makedirs(tmpdir, exist_ok=True)
+        tempfile.tempdir = tmpdir
+    _share_extractions()
     overrides = list(spec.fixed) + _overrides(point)
     try:
         r = run(
@@ -209,6 +292,32 @@ def run_point(spec: SweepSpec, point: dict) -> dict:
         "window": r.window,
         "window_note": r.window_note,
     }
+
+
+_SHARED_ROOT: list[str] = []
+
+
+def _share_extractions() -> None:
+    """A worker runs point after point: its FMUs extracted once per process, so that their
+    binaries load once and its memory stays bounded (:func:`orchestrator.slave.share_extractions`),
+    in a folder removed when the worker exits (or with the sweep's scratch folder, if killed)."""
+    if _SHARED_ROOT:
+        return
+    try:  # on a Dask worker only: a caller's own process keeps one extraction per run
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return
+    import atexit
+    import shutil
+
+    from .slave import share_extractions
+
+    root = tempfile.mkdtemp(prefix="iwm_fmus_")
+    atexit.register(shutil.rmtree, root, ignore_errors=True)
+    share_extractions(root)
+    _SHARED_ROOT.append(root)
 
 
 def _overrides(point: dict) -> list[str]:
@@ -258,16 +367,56 @@ def row(point: dict, result: dict | None) -> dict:
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
-    """Write ``rows`` to ``path`` atomically (a temporary file in the same folder, then renamed):
-    a reader, or a sweep killed while writing, sees the previous table or the new one."""
+    """Write ``rows`` to ``path`` atomically (:func:`orchestrator.files.atomic_path`): a reader,
+    or a sweep killed while writing, sees the previous table or the new one."""
     import pandas as pd
 
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    with atomic_path(path) as tmp:
         pd.DataFrame(rows).to_csv(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+
+
+class _Log:
+    """A sweep's CSV table while it runs: the header written once, then one row appended per
+    finished run, in the order they finish, its index in grid order in the ``run`` column. The
+    header has every column a row can have (the swept names, ``emc``, ``scenario``, ``status``,
+    the metrics, the window, ``error``); a row with one more (a metric not foreseen) rewrites
+    the log with it, once per new column. ``rows``: the finished rows by index, in the order they
+    finished (the sweep's own dict, not a copy)."""
+
+    def __init__(self, path: Path, names: list[str], rows: dict[int, dict]):
+        from .metrics import METRIC_UNITS
+
+        self.path = path
+        self.columns = [*names, "emc", "scenario", "status", *METRIC_UNITS]
+        self.columns += ["window_start", "window_end", "window_note", "error", "run"]
+        self.rows = rows
+        self._rewrite()
+
+    def _rewrite(self) -> None:
+        known = set(self.columns)
+        new = list(dict.fromkeys(k for r in self.rows.values() for k in r if k not in known))
+        self.columns[-1:-1] = new  # before "run"
+        with _writing(self.path), atomic_path(self.path) as tmp, open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, self.columns)
+            writer.writeheader()
+            writer.writerows({**r, "run": i} for i, r in self.rows.items())
+
+    def add(self, index: int) -> None:
+        """Log the row of run ``index`` (already in ``rows``)."""
+        if any(k not in self.columns for k in self.rows[index]):
+            self._rewrite()
+            return
+        with _writing(self.path), open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, self.columns).writerow({**self.rows[index], "run": index})
+
+
+@contextmanager
+def _writing(path: Path) -> Iterator[None]:
+    """An ``OSError`` writing the sweep's table (a full disk, a folder gone) as bad output."""
+    try:
+        yield
+    except OSError as exc:
+        raise UserError(f"--out {path.parent}: cannot write results: {exc.strerror or exc}") from None
 
 
 def _quiet_dask_logs() -> None:
@@ -279,6 +428,52 @@ def _quiet_dask_logs() -> None:
             logger.setLevel(logging.WARNING)
 
 
+def _run_all(client, queue, spec: SweepSpec, tmpdir, rows: dict, log, progress, total: int) -> None:
+    """Every run of ``spec`` on ``client``, at most two per worker thread submitted at a time
+    (``queue``: an empty ``distributed.as_completed``); each finished run's row into ``rows``
+    (and ``log``), then ``progress``. A run whose worker crashed is tried once more."""
+    todo = enumerate(iter_points(spec))
+    shared = replace(spec, grid={})  # what every run needs: not the grid, which each point would carry
+    running: dict = {}  # future -> (index, point)
+    retried: set[int] = set()
+    done = 0
+
+    def submit(i: int, pt: dict) -> None:
+        fut = client.submit(run_point, shared, pt, tmpdir, pure=False)
+        running[fut] = (i, pt)
+        queue.add(fut)
+
+    def top_up() -> None:
+        window = _IN_FLIGHT_PER_THREAD * max(1, sum(client.nthreads().values()))
+        while len(running) < window:
+            nxt = next(todo, None)
+            if nxt is None:
+                return
+            submit(*nxt)
+
+    top_up()
+    for fut in queue:
+        i, pt = running.pop(fut)
+        try:
+            result = fut.result()
+        except Exception as exc:  # noqa: BLE001 - KilledWorker (a crash), lost data, ...
+            crashed = type(exc).__name__ == "KilledWorker"
+            if crashed and i not in retried:  # it may have been a bystander: once more
+                retried.add(i)
+                submit(i, pt)
+                continue
+            what = "its worker crashed, twice" if crashed else "it raised"
+            error = one_line(f"{what} ({type(exc).__name__}: {exc})")
+            result = {"status": "failed", "error": error, "metrics": {}}
+        rows[i] = row(pt, result)
+        if log is not None:
+            log.add(i)
+        done += 1
+        if progress is not None:
+            progress(done, total, pt)
+        top_up()
+
+
 def sweep(
     spec: SweepSpec,
     *,
@@ -288,39 +483,49 @@ def sweep(
     out_csv: str | Path | None = None,
 ) -> list[dict]:
     """Run every point on Dask: on the scheduler at ``scheduler`` (an address), else on a local
-    cluster of ``workers`` processes. Returns one row per point, in grid order.
+    cluster of ``workers`` processes (at most one per run and per CPU core:
+    :func:`local_workers`). Returns one row per point, in grid order.
 
-    A point that fails (bad parameter value, failed simulation, any exception, a worker that
-    crashed running it) is a row with its ``status`` and ``error``; the sweep goes on. With
-    ``out_csv``, the table is rewritten atomically each time a point finishes (unfinished points
-    have status ``pending``), so an interrupted sweep (``KeyboardInterrupt``, raised again after
-    the table is written with the unfinished points marked ``interrupted``) keeps every finished
-    point. Errors that every point would share are raised first, before any worker starts
-    (:func:`check_spec`).
+    At most :data:`MAX_RUNS` runs (a :class:`UserError` before anything starts), handed to Dask
+    a few at a time (two per worker thread; more as they finish), so an interrupt is acted on
+    at once. A point that fails (bad parameter value, failed simulation, any exception, a worker
+    that crashed running it) is a row with its ``status`` and ``error``; the sweep goes on. With
+    ``out_csv``, each finished point's row is appended to it as it finishes (the ``_Log``: order
+    of completion, grid-order index in column ``run``); at the end the whole table replaces it,
+    in grid order, atomically. An interrupted sweep (``KeyboardInterrupt``, raised again after
+    that table is written with the unfinished points marked ``interrupted``) keeps every
+    finished point. Errors that every point would share are raised first, before any worker
+    starts (:func:`check_spec`). On a local cluster, the workers' temporary files (the runs'
+    extraction folders) are in the sweep's scratch folder, removed at the end even if a worker
+    was killed.
     """
     try:
         import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise UserError("sweep needs Dask: pip install 'iwm-cosim[sweep]'") from None
-    todo = points(spec)
-    if scheduler is None and workers < 1:
-        raise UserError(f"--workers {workers}: must be at least 1")
+    total = check_runs(spec)  # counted: nothing listed yet
+    if scheduler is None:
+        workers, _ = local_workers(workers, total)
     check_spec(spec)
     out_csv = Path(out_csv) if out_csv is not None else None
-    results: dict[int, dict] = {}
+    rows: dict[int, dict] = {}  # the finished points' rows by index, in the order they finished
 
     def table(unfinished: str = "pending") -> list[dict]:
-        return [row(pt, results.get(i, {"status": unfinished, "metrics": {}})) for i, pt in enumerate(todo)]
+        stub = {"status": unfinished, "metrics": {}}
+        return [rows.get(i) or row(pt, stub) for i, pt in enumerate(iter_points(spec))]
 
     def save(unfinished: str = "pending") -> None:
         if out_csv is not None:
-            write_csv(out_csv, table(unfinished))
+            with _writing(out_csv):
+                write_csv(out_csv, table(unfinished))
 
     _quiet_dask_logs()
-    save()
+    log = _Log(out_csv, list(spec.grid), rows) if out_csv is not None else None
     cluster = None
     scratch = tempfile.TemporaryDirectory(prefix="iwm_dask_")  # instead of ./dask-scratch-space
+    # the workers' own temporary folder: what a worker killed mid-run leaves goes with the scratch
+    worker_tmp = os.path.join(scratch.name, "tmp") if scheduler is None else None
     try:
         # A point that crashes its worker is tried once more (by the loop below), not on every
         # worker; one task per worker thread at a time, so a crash takes no bystander with it.
@@ -332,12 +537,14 @@ def sweep(
         with dask.config.set(settings):
             try:
                 if scheduler is None:
+                    os.mkdir(worker_tmp)  # before the workers start: a missing TMPDIR is ignored
                     cluster = LocalCluster(
                         n_workers=workers,
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
                         local_directory=scratch.name,
+                        env={"TMPDIR": worker_tmp},
                     )
                     client = Client(cluster)
                 else:
@@ -346,34 +553,14 @@ def sweep(
                     except OSError as exc:
                         raise UserError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
                 with client:
-                    futures = {client.submit(run_point, spec, pt, pure=False): i for i, pt in enumerate(todo)}
-                    retried: set[int] = set()
-                    done = 0
-                    queue = as_completed(futures)
-                    for fut in queue:
-                        i = futures.pop(fut)
-                        try:
-                            results[i] = fut.result()
-                        except Exception as exc:  # noqa: BLE001 - KilledWorker (a crash), lost data, ...
-                            crashed = type(exc).__name__ == "KilledWorker"
-                            if crashed and i not in retried:  # it may have been a bystander: once more
-                                retried.add(i)
-                                again = client.submit(run_point, spec, todo[i], pure=False)
-                                futures[again] = i
-                                queue.add(again)
-                                continue
-                            what = "its worker crashed, twice" if crashed else "it raised"
-                            results[i] = {
-                                "status": "failed",
-                                "error": one_line(f"{what} ({type(exc).__name__}: {exc})"),
-                                "metrics": {},
-                            }
-                        done += 1
-                        save()
-                        if progress is not None:
-                            progress(done, len(todo), todo[i])
+                    queue = as_completed(loop=client.loop)
+                    _run_all(client, queue, spec, worker_tmp, rows, log, progress, total)
+                save()  # the whole table, in grid order
             except BaseException:
-                save("interrupted")
+                try:
+                    save("interrupted")
+                except UserError:
+                    pass  # the exception being raised says more
                 raise
             finally:
                 if cluster is not None:

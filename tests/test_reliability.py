@@ -183,7 +183,8 @@ def test_recording_a_variable_the_user_fmu_lacks_is_bad_input(failing, tmp_path)
 
 # -- rows 2-4: a signal at any phase of a run ------------------------------------------------------------
 PHASES = {  # marker on stderr -> (delay after it in s, whether the run had finished)
-    "start-up": ("starting 10 FMU instances", 0.5, False),
+    "start-up": ("starting 10 FMU instances", 0.2, False),
+    "instantiating": ("starting 10 FMU instances", 0.9, False),
     "stepping": ("50 %", 0.0, False),
     "after the last step": ("100 %", 0.0, True),
     "writing": ("writing the results to", 0.0, True),
@@ -349,3 +350,43 @@ def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path):
         assert "unit 'm' is {'s': 1.0} in the SSD's Units but {'m': 1.0} in " in err, err
         assert "one name, two units" in err
     _assert_clean(tmp_path / "tmp")
+
+
+# -- row 8: a sweep's worker runs point after point in bounded memory ------------------------------------
+_MAPS = """
+import sys
+from orchestrator import run
+from orchestrator.slave import share_extractions
+if sys.argv[2] == "shared":
+    share_extractions(sys.argv[3])
+counts = []
+for _ in range(8):
+    assert run(sys.argv[1], stop_time=0.01).status == "ok"
+    counts.append(sum(1 for _ in open("/proc/self/maps")))
+print(counts)
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path):
+    """Without sharing, every run maps its FMUs' binaries anew (pythonfmu's are never unloaded);
+    a sweep's workers share one extraction per FMU, so their mappings stop growing."""
+    from fixtures import sspkit as kit
+    from test_hostile_inputs import _ssd
+
+    folder = kit.make_ssp(tmp_path / "sys", kit.build_all(tmp_path / "fmus"), {"SystemStructure": _ssd()})
+    counts = {}
+    for mode in ("shared", "apart"):
+        proc = subprocess.run(
+            [sys.executable, "-c", _MAPS, str(folder), mode, str(tmp_path / "shared")],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")),
+        )
+        assert proc.returncode == 0, proc.stderr
+        counts[mode] = json.loads(proc.stdout)
+    assert len(set(counts["shared"][1:])) == 1, counts  # after the first run, nothing new mapped
+    assert counts["apart"][-1] - counts["apart"][1] >= 6, counts  # what sharing prevents
+    assert len(list((tmp_path / "shared").iterdir())) == 2  # one extraction per FMU (Probe, ToyGain)
