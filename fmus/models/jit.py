@@ -20,13 +20,25 @@ kernel inlines the kernels it calls from other files, so this module keeps a sta
 folder's sources in ``__pycache__/iwm_kernels.stamp`` and drops the folder's numba cache files
 when any source changed. The FMUs import their bundled copy from a stable per-user folder keyed
 by its content hash (``fmus/bundle.py``), so compilation is paid once per machine.
+
+The cache heals itself: every file numba writes for a kernel (``*.nbi`` index, ``*.nbc`` data)
+is sealed with a sha256 of its name and content, checked on the bytes numba reads before anything
+is unpickled. A file that fails the check -- damaged, truncated, empty, altered, written by plain
+numba, or another file under its name -- is removed and its kernel compiled and cached again; the
+first such file in a folder is reported by a warning (logger ``iwm_cosim.jit``, once per folder
+and process) naming the folder, any further one at debug level. As a safety net, an entry that
+passes the check but still cannot be loaded is dropped the same way (its kernel's index), and a
+kernel whose cache cannot be written runs uncached: a bad cache never makes a call fail.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import io
 import logging
 import os
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +48,7 @@ __all__ = ["COMPILED", "REASON", "elementwise", "kernel", "plain_copy", "pure_re
 _LOG = logging.getLogger("iwm_cosim.jit")
 _HERE = Path(__file__).resolve().parent
 _STAMP = "iwm_kernels.stamp"
+_SEAL = b"iwm-cosim sha256\n"  # a sealed cache file: this, the 32-byte digest, numba's bytes
 
 
 def pure_requested() -> bool:
@@ -93,10 +106,122 @@ def _refresh_cache(folder: Path) -> None:
         pass
 
 
+def _seal(name: str, payload: bytes) -> bytes:
+    return _SEAL + hashlib.sha256(name.encode() + b"\0" + payload).digest() + payload
+
+
+def _unseal(name: str, raw: bytes) -> tuple[bytes | None, str]:
+    """The payload of the sealed cache file ``name`` read as ``raw``, or None and why not."""
+    head = len(_SEAL) + 32
+    if not raw:
+        return None, "empty"
+    if not raw.startswith(_SEAL) or len(raw) < head:
+        return None, "no iwm-cosim seal"
+    payload = raw[head:]
+    if hashlib.sha256(name.encode() + b"\0" + payload).digest() != raw[len(_SEAL) : head]:
+        return None, "content differs from its sha256 seal"
+    return payload, ""
+
+
+def _discard(path: Path, reason: str) -> None:
+    """Remove the damaged cache file ``path`` (if it can be) and report it: a warning naming the
+    folder, once per folder and process (the logger is shared by every bundled copy), else debug."""
+    with contextlib.suppress(OSError):
+        path.unlink()
+    reported = getattr(_LOG, "iwm_damaged", None)
+    if reported is None:
+        reported = _LOG.iwm_damaged = set()
+    first = str(path.parent) not in reported
+    reported.add(str(path.parent))
+    _LOG.log(
+        logging.WARNING if first else logging.DEBUG,
+        "iwm-cosim: damaged compiled-kernel cache in %s: %s (%s) was removed; its kernel is compiled "
+        "and cached again%s",
+        path.parent,
+        path.name,
+        reason,
+        " (further damaged files there are logged at debug level)" if first else "",
+    )
+
+
+def _healing_cache():
+    """numba's per-kernel disk cache with sealed files (see the module docstring), or None if this
+    numba's caching internals are not the ones it builds on (then kernels are compiled uncached)."""
+    try:
+        from numba.core.caching import FunctionCache, IndexDataCacheFile
+    except ImportError:
+        return None
+    if not all(hasattr(IndexDataCacheFile, a) for a in ("_load_index", "_load_data", "_open_for_write")):
+        return None
+
+    class SealedFiles(IndexDataCacheFile):
+        """numba's index and data files, each read through :func:`_unseal` and written sealed."""
+
+        def _payload(self, path) -> bytes | None:
+            path = Path(path)
+            try:
+                raw = path.read_bytes()
+            except FileNotFoundError:
+                return None
+            payload, reason = _unseal(path.name, raw)
+            if payload is None:
+                _discard(path, reason)
+            return payload
+
+        def _load_index(self):  # numba's own, on the checked bytes
+            payload = self._payload(self._index_path)
+            if payload is None:
+                return {}
+            stream = io.BytesIO(payload)
+            if pickle.load(stream) != self._version:
+                return {}
+            stamp, overloads = pickle.loads(stream.read())
+            return overloads if stamp == self._source_stamp else {}
+
+        def _load_data(self, name):
+            payload = self._payload(self._data_path(name))
+            if payload is None:  # numba's load takes an OSError for a miss: the kernel is compiled
+                raise FileNotFoundError(self._data_path(name))
+            return pickle.loads(payload)
+
+        @contextlib.contextmanager
+        def _open_for_write(self, filepath):  # numba writes into a buffer, stored sealed
+            buffer = io.BytesIO()
+            yield buffer
+            with super()._open_for_write(filepath) as stream:  # numba's: a temporary file, renamed
+                stream.write(_seal(Path(filepath).name, buffer.getvalue()))
+
+    class HealingCache(FunctionCache):
+        """numba's cache of one kernel, on sealed files; a failure to load is a miss, a failure
+        to save leaves the kernel uncached."""
+
+        def __init__(self, py_func):
+            super().__init__(py_func)
+            plain = self._cache_file
+            self._cache_file = SealedFiles(plain._cache_path, self._impl.filename_base, plain._source_stamp)
+
+        def load_overload(self, sig, target_context):
+            try:
+                return super().load_overload(sig, target_context)
+            except Exception as exc:  # noqa: BLE001 - sealed as written, yet not loadable: compile it
+                _discard(Path(self._cache_file._index_path), f"cannot be loaded: {type(exc).__name__}: {exc}")
+                return None
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            except Exception as exc:  # noqa: BLE001 - e.g. the folder turned read-only
+                self.disable()
+                _warn_once(f"iwm-cosim: cannot cache a kernel in {self.cache_path} ({exc}); it runs uncached")
+
+    return HealingCache
+
+
 _numba, REASON = _load_numba()
 COMPILED = _numba is not None
 if COMPILED and not os.environ.get("NUMBA_CACHE_DIR"):
     _refresh_cache(_HERE)
+_CACHE = _healing_cache() if COMPILED else None
 
 
 def kernel(fn):
@@ -110,7 +235,11 @@ def kernel(fn):
     if not COMPILED:
         return fn
     try:
-        return _numba.njit(cache=True, error_model="python")(fn)
+        if _CACHE is None:
+            raise RuntimeError(f"numba {_numba.__version__}'s cache is not the one iwm-cosim can check")
+        dispatcher = _numba.njit(cache=True, error_model="python")(fn)
+        dispatcher._cache = _CACHE(dispatcher.py_func)  # numba's enable_caching, with sealed files
+        return dispatcher
     except Exception as exc:  # noqa: BLE001 - e.g. no writable cache location: compile uncached
         _warn_once(f"iwm-cosim: numba cannot cache {fn.__qualname__} ({exc}); compiling it per process")
         return _numba.njit(error_model="python")(fn)
