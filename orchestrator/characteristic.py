@@ -79,11 +79,11 @@ def run(out_dir: Path) -> pd.DataFrame:
 
 
 def _plot(df: pd.DataFrame, k0: float | None, path: Path) -> Path:
+    from .plots import figure, save
+
+    fig = figure(figsize=(7.0, 4.6), dpi=120)  # first: it chooses matplotlib's config folder
     import matplotlib
 
-    from .plots import figure
-
-    fig = figure(figsize=(7.0, 4.6), dpi=120)
     ax = fig.subplots()
     colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for n, (current, part) in enumerate(df.groupby("i_q", sort=True)):
@@ -100,8 +100,7 @@ def _plot(df: pd.DataFrame, k0: float | None, path: Path) -> Path:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left")
     fig.tight_layout()
-    fig.savefig(path)
-    return path
+    return save(fig, path)  # whole or not at all
 
 
 if __name__ == "__main__":

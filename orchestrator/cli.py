@@ -292,10 +292,106 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- helpers -----------------------------------------------------------------------------------
 def _emit(obj: dict) -> None:
+    """``obj`` as one JSON line on stdout. If stdout cannot be written, :class:`_StdoutError`
+    (``main`` ends the command with exit code 1); while an error is being reported (``main``'s
+    except branches), that is said on stderr instead, and the error's exit code stands."""
     from .jsonio import dumps
 
-    sys.stdout.write(dumps(obj) + "\n")
-    sys.stdout.flush()
+    reporting = sys.exc_info()[1] is not None
+    text = dumps(obj) + "\n"
+    try:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except (_StdoutError, OSError, ValueError, AttributeError) as exc:
+        reason = str(exc) if isinstance(exc, _StdoutError) else _stdout_reason(exc)
+        if not reporting:
+            raise _StdoutError(reason) from None
+        _stdout_failed(reason)
+
+
+# -- stdout that cannot be written (full, closed, a closed pipe) ---------------------------------
+class _StdoutError(Exception):
+    """stdout cannot be written; the message says why ("No space left on device", ...)."""
+
+
+def _stdout_reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError):
+        return exc.strerror or str(exc)
+    return "it is closed"  # ValueError: a closed file; AttributeError: no stdout (None)
+
+
+class _Stdout:
+    """The process's stdout, each write flushed at once, a failure raised as :class:`_StdoutError`:
+    so a full or closed stdout fails the command where it writes (``main`` says so in one line,
+    exit code 1), not at the interpreter's flush at exit (a traceback, exit code 120), and is
+    never taken for an ``OSError`` of the command's own files. ``stream`` None: fd 1 was closed."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            if self._stream is None:
+                raise ValueError("closed")
+            n = self._stream.write(text)
+            self._stream.flush()
+        except (OSError, ValueError) as exc:
+            raise _StdoutError(_stdout_reason(exc)) from None
+        return n
+
+    def flush(self) -> None:
+        try:
+            if self._stream is not None:
+                self._stream.flush()
+        except (OSError, ValueError) as exc:
+            raise _StdoutError(_stdout_reason(exc)) from None
+
+    @property
+    def closed(self) -> bool:
+        return self._stream is None or self._stream.closed
+
+    def __getattr__(self, name):  # fileno, isatty, encoding, buffer, ...
+        stream = self.__dict__.get("_stream")
+        if stream is None:
+            raise AttributeError(name)
+        return getattr(stream, name)
+
+
+def _check_io(tmpdir: bool = True) -> None:
+    """Before a command runs (called once by ``main``): the temporary folder FMUs are extracted
+    to (:func:`orchestrator.files.check_tmpdir`), and the process's stdout wrapped in
+    :class:`_Stdout`. A stdout closed at start (``>&-``) gets /dev/null on fd 1 too, so that no
+    file the command opens becomes fd 1 (where an FMU's native prints would land)."""
+    from .files import check_tmpdir
+
+    if sys.stdout is None:
+        try:
+            os.fstat(1)
+        except OSError:
+            fd = os.open(os.devnull, os.O_WRONLY)
+            if fd != 1:
+                os.dup2(fd, 1)
+                os.close(fd)
+        sys.stdout = _Stdout(None)
+    elif sys.stdout is sys.__stdout__:  # not a caller's redirection (a test's capture, ...)
+        sys.stdout = _Stdout(sys.stdout)
+    if tmpdir:
+        check_tmpdir()
+
+
+def _stdout_failed(reason: str) -> int:
+    """Say (on stderr) that stdout cannot be written, and point fd 1 at /dev/null, so that the
+    interpreter's flush at exit does not fail again (the recipe of Python's docs for a closed
+    pipe, signal module, "Note on SIGPIPE"). Returns the exit code, 1."""
+    if sys.stderr is not None:
+        with contextlib.suppress(OSError, ValueError):
+            print(f"{PROG}: error: cannot write to stdout: {reason}", file=sys.stderr, flush=True)
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        fd = sys.stdout.fileno()
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    return 1
 
 
 def _say(command: str) -> Callable[[str], None]:
@@ -370,7 +466,7 @@ def cmd_run(args) -> int:
         at = f" at t={t:.6g} s" if t is not None else ""
         print(f"{PROG} run: interrupted{at}; what was recorded is kept", file=sys.stderr)
     elif code:
-        print(f"{PROG} run: simulation failed: {result.error}", file=sys.stderr)
+        print(f"{PROG} run: simulation failed: {one_line(result.error)}", file=sys.stderr)
     return code
 
 
@@ -658,6 +754,7 @@ def main(argv: list[str] | None = None) -> int:
     wants_json = "--json" in (sys.argv[1:] if argv is None else argv)
     interrupts.reset()
     try:
+        _check_io(tmpdir=False)  # before --help writes to stdout
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
@@ -667,6 +764,11 @@ def main(argv: list[str] | None = None) -> int:
         logging.basicConfig(
             level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler], force=True
         )
+        _check_io()  # io limits (tests/test_io_limits.py): TMPDIR usable, stdout failures caught
+        if args.func in (cmd_run, cmd_convergence, cmd_paper, cmd_uef):  # the commands that plot
+            from .plots import matplotlib_config_dir
+
+            matplotlib_config_dir()  # before any worker process starts: they inherit it
         if getattr(args, "ssp", "") is None:
             from .runs import default_ssp
 
@@ -695,6 +797,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - never a bare traceback
+        if isinstance(exc, _StdoutError):  # full or closed: what --out holds is kept
+            return _stdout_failed(str(exc))
         print(f"{PROG}: internal error: {type(exc).__name__}: {exc}".splitlines()[0], file=sys.stderr)
         if wants_json:
             _emit({"status": "failed", "error": f"internal error: {type(exc).__name__}: {exc}"})

@@ -33,6 +33,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import UserError
+from .files import atomic_path, utf8_path
 from .outputs import out_dir
 from .runs import prepared
 
@@ -127,7 +128,7 @@ def build_container(
             "(or pip install fmu-manipulation-toolbox)"
         ) from None
 
-    out = Path(out)
+    out = utf8_path(out, "--out")
     if out.suffix.lower() != ".fmu":
         raise UserError(f"--out {out}: the container is an FMU; give a path ending in .fmu")
     out_dir(out.parent)  # an unwritable folder is refused before anything is built
@@ -188,13 +189,14 @@ def build_container(
                 container.make_fmu(out.name, step_size=ex.step_size)
         except FMUContainerError as exc:
             raise UserError(f"fmu-manipulation-toolbox: {exc.reason}") from None
-        built = work / out.name
-        _complete(built, origin, ex.fmus, prep, info)
-        try:
+        members = _complete(work / out.name, origin, ex.fmus, prep, info)
+        try:  # whole or not at all: a full disk leaves no truncated FMU at --out
             out.parent.mkdir(parents=True, exist_ok=True)
-            shutil.move(built, out)
+            with atomic_path(out) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+                for name, data in members.items():
+                    zf.writestr(name, data)
         except OSError as exc:
-            raise UserError(f"--out {out}: cannot write the FMU: {exc}") from None
+            raise UserError(f"--out {out}: cannot write the FMU: {exc.strerror or exc}") from None
     return info
 
 
@@ -213,9 +215,12 @@ class _quiet_toolbox(logging.Filter):
         logging.getLogger("fmu_manipulation_toolbox").removeFilter(self)
 
 
-def _complete(fmu: Path, origin: dict[str, tuple[str, str]], fmus: dict, prep, info: ContainerInfo) -> None:
-    """Rewrite the container's ``modelDescription.xml``: units from the embedded FMUs (and their
-    ``UnitDefinitions``), a description saying what the container is."""
+def _complete(
+    fmu: Path, origin: dict[str, tuple[str, str]], fmus: dict, prep, info: ContainerInfo
+) -> dict[str, bytes]:
+    """The members of the toolbox's FMU ``fmu`` (name -> bytes) with its ``modelDescription.xml``
+    completed: units from the embedded FMUs (and their ``UnitDefinitions``), a description saying
+    what the container is."""
     with zipfile.ZipFile(fmu) as zf:
         members = {i.filename: zf.read(i) for i in zf.infolist()}
     root = etree.fromstring(members["modelDescription.xml"], etree.XMLParser(remove_blank_text=True))
@@ -251,9 +256,7 @@ def _complete(fmu: Path, origin: dict[str, tuple[str, str]], fmus: dict, prep, i
     members["modelDescription.xml"] = etree.tostring(
         root, xml_declaration=True, encoding="UTF-8", pretty_print=True
     )
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
-        for name, data in members.items():
-            zf.writestr(name, data)
+    return members
 
 
 def _unit_definitions(xmls: list[Path], used: set[str]):

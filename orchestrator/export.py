@@ -31,6 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from .errors import UserError
+from .files import utf8_path
 from .runs import default_ssp, prepared
 from .sspwrite import Binding, Comp, Conn, ssd_xml, ssv_xml
 
@@ -67,7 +68,7 @@ def export(
     from .pack import write_zip
     from .ssp import read_system, validate_ssp
 
-    out = Path(out)
+    out = utf8_path(out, "--out")
     if out.suffix.lower() != ".ssp":
         raise UserError(f"--out {out}: the exported archive must be a .ssp file")
     if out.is_dir():

@@ -76,7 +76,7 @@ def figure_steer(scenario, path: Path, title: str, recording=None) -> Path:
     (``recording``'s times, else 1 ms over the scenario's duration)."""
     import numpy as np
 
-    from .plots import figure
+    from .plots import figure, save
 
     t = np.asarray(recording.index) if recording is not None else np.arange(0, scenario.duration, 1e-3)
     fig = figure(figsize=(9, 2.6))
@@ -88,14 +88,14 @@ def figure_steer(scenario, path: Path, title: str, recording=None) -> Path:
     ax.secondary_yaxis("right", functions=(np.degrees, np.radians)).set_ylabel("[°]")
     ax.set_title(title, fontsize=10, loc="left")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi=110)  # whole or not at all
     return path
 
 
 def figure_rms(results: dict, names: list[str], labels: list[str], xlabel: str, path: Path, title: str):
     """Paper Figs. 5, 8, 9: the six metrics' RMS and the UEF's (front left) in the scenarios
     ``names`` (x labels ``labels``), with and without UEF, and the change with UEF (%)."""
-    from .plots import figure
+    from .plots import figure, save
 
     cols = [
         (
@@ -139,7 +139,7 @@ def figure_rms(results: dict, names: list[str], labels: list[str], xlabel: str, 
     axes[0].legend(fontsize=8, loc="best")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi=110)  # whole or not at all
     return path
 
 
@@ -147,7 +147,7 @@ def _panels(path: Path, title: str, signals, series, diff: bool = False) -> Path
     """Stacked traces of ``signals`` for each ``(label, recording, window)`` of ``series``;
     ``diff``: a right-hand column with the first series minus the second (same unit), so that
     a change hidden where the curves coincide shows."""
-    from .plots import figure
+    from .plots import figure, save
 
     diff = diff and len(series) == 2
     fig = figure(figsize=(13 if diff else 9, 1.7 * len(signals) + 0.7))
@@ -185,5 +185,5 @@ def _panels(path: Path, title: str, signals, series, diff: bool = False) -> Path
         a.set_xlabel("time [s]")
     fig.suptitle(title + ("  (grey: before the RMS window)" if shaded else ""), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save(fig, path, dpi=110)  # whole or not at all
     return path

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import stat
+import tempfile
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -14,7 +15,15 @@ from pathlib import Path
 
 from .errors import UserError
 
-__all__ = ["MAX_TEXT_BYTES", "regular_file", "read_limited", "atomic_path"]
+__all__ = [
+    "MAX_TEXT_BYTES",
+    "regular_file",
+    "read_limited",
+    "atomic_path",
+    "write_atomic",
+    "utf8_path",
+    "check_tmpdir",
+]
 
 MAX_TEXT_BYTES = 16 * 2**20  # a spec, an SSD or an SSV: far above any real one
 
@@ -74,3 +83,53 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
             tmp.unlink(missing_ok=True)
         except OSError:
             pass
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> Path:
+    """``data`` (text as UTF-8) in ``path``, whole or not at all (:func:`atomic_path`). Raises
+    ``OSError``."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if isinstance(data, bytes):
+            tmp.write_bytes(data)
+        else:
+            tmp.write_text(data, encoding="utf-8")
+    return path
+
+
+def utf8_path(path: str | Path, label: str) -> Path:
+    """``path``, refused (a :class:`UserError` naming ``label``) unless it is valid UTF-8: a byte
+    that is not (a lone surrogate in Python's str) passes every file system call, but fails
+    wherever the path is encoded as UTF-8 (pyarrow's writers, a line printed on stdout), so only
+    once the work is done."""
+    try:
+        str(path).encode("utf-8")
+    except UnicodeEncodeError:
+        raise UserError(
+            f"{label} {os.fsencode(str(path))!r}: the path is not valid UTF-8, which the results "
+            "cannot be written to; give another path"
+        ) from None
+    return Path(path)
+
+
+def check_tmpdir() -> Path:
+    """The temporary folder (:func:`tempfile.gettempdir`: ``$TMPDIR``, else ``/tmp``, ...), checked
+    before any FMU is extracted to it: a writable folder whose path is valid UTF-8 (pythonfmu's
+    FMUs and fmpy take it as UTF-8 text). Else a :class:`UserError` naming TMPDIR."""
+    label = "TMPDIR" if os.environ.get("TMPDIR") else "the temporary folder"
+    try:
+        folder = tempfile.gettempdir()
+    except OSError as exc:  # no candidate folder is writable
+        raise UserError(
+            f"{label}: no usable temporary folder ({exc}); set TMPDIR to a writable folder"
+        ) from None
+    try:
+        folder.encode("utf-8")
+    except UnicodeEncodeError:
+        raise UserError(
+            f"{label} {os.fsencode(folder)!r}: not valid UTF-8, which pythonfmu FMUs cannot be "
+            "extracted to; set TMPDIR to another folder"
+        ) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UserError(f"{label} {folder}: not writable; set TMPDIR to a writable folder")
+    return Path(folder)

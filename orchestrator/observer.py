@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import UserError
+from .files import atomic_path, read_limited, write_atomic
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
@@ -149,15 +150,17 @@ def write_parquet(df: pd.DataFrame, path: str | Path) -> Path:
     meta[UNITS_KEY.encode()] = json.dumps(units).encode()
     table = table.cast(pa.schema(fields, metadata=meta))
     path = Path(path)
-    pq.write_table(table, path)
+    with atomic_path(path) as tmp:  # whole or not at all (a full disk leaves no partial file)
+        pq.write_table(table, tmp)
     return path
 
 
 def write_csv(df: pd.DataFrame, path: str | Path) -> Path:
     """Write ``df`` to CSV (full float precision) and its units to ``<path stem>.units.json``."""
     path = Path(path)
-    df.to_csv(path)  # shortest repr that reads back to the same float
-    path.with_suffix(".units.json").write_text(json.dumps(df.attrs.get(UNITS_KEY, {}), indent=1) + "\n")
+    with atomic_path(path) as tmp:  # whole or not at all (a full disk leaves no partial file)
+        df.to_csv(tmp)  # shortest repr that reads back to the same float
+    write_atomic(path.with_suffix(".units.json"), json.dumps(df.attrs.get(UNITS_KEY, {}), indent=1) + "\n")
     return path
 
 
@@ -176,5 +179,5 @@ def read_recording(path: str | Path) -> pd.DataFrame:
 
     df = pd.read_csv(path, index_col="time")
     units = path.with_suffix(".units.json")
-    df.attrs[UNITS_KEY] = json.loads(units.read_text()) if units.exists() else {}
+    df.attrs[UNITS_KEY] = json.loads(read_limited(units, str(units))) if units.exists() else {}
     return df

@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from .errors import UserError
+from .files import utf8_path, write_atomic
 
 __all__ = ["out_dir", "save_json", "write_run", "write_convergence"]
 
@@ -15,7 +16,7 @@ __all__ = ["out_dir", "save_json", "write_run", "write_convergence"]
 def out_dir(path: str | Path) -> Path:
     """``path`` created and checked writable, before anything runs: an unusable folder is bad
     input, not a finished run's results thrown away."""
-    out = Path(path)
+    out = utf8_path(path, "--out")  # else pyarrow and the JSON would fail once the run is done
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
@@ -70,7 +71,7 @@ def write_convergence(out: Path, study: dict) -> None:
         for r in study["runs"]:
             cells = [f"{r['metrics'][k]!r},{r['rel_err'][k]!r}" for k in keys]
             rows.append(f"{r.get('algorithm', '')},{r['coupling']},{r['step']!r}," + ",".join(cells))
-        (out / "convergence.csv").write_text("\n".join(rows) + "\n")
+        write_atomic(out / "convergence.csv", "\n".join(rows) + "\n")
         plot_convergence(study, out / "convergence.png")
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write results: {exc}") from None

@@ -19,6 +19,7 @@ import zipfile
 from pathlib import Path
 
 from .errors import UserError
+from .files import read_limited
 
 __all__ = ["pack", "write_zip", "main", "ARCHIVE"]
 
@@ -36,7 +37,7 @@ def _sources(sources: Path) -> tuple[dict[str, Path], dict[str, Path]]:
 def _fmu_sources(ssd: Path) -> list[str]:
     from .ssp import NS, parse_xml
 
-    root = parse_xml(ssd.read_bytes(), str(ssd))
+    root = parse_xml(read_limited(ssd, str(ssd)), str(ssd))
     return sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
 
 
@@ -56,7 +57,7 @@ def pack(
 ) -> Path:
     """Pack and check the archive; returns its path. Raises :class:`UserError`."""
     from .execution import Execution
-    from .ssp import read_system, validate_ssp
+    from .ssp import DEFAULT_LIMITS, read_system, validate_ssp
 
     fmus, out, sources = Path(fmus), Path(out), Path(sources)
     ssds, ssvs = _sources(sources)
@@ -78,12 +79,19 @@ def pack(
     if not members:
         raise UserError(f"{fmus}: no variant has all its FMUs")
     members.update(ssvs)
-    out.mkdir(parents=True, exist_ok=True)
+    data = {k: read_limited(p, str(p), DEFAULT_LIMITS.max_member_bytes) for k, p in members.items()}
     target = out / name
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".packing-", suffix=".ssp")
-    os.close(fd)
     try:
-        write_zip(tmp, {k: p.read_bytes() for k, p in members.items()})
+        out.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=".packing-", suffix=".ssp")
+        os.close(fd)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write {name}: {exc.strerror or exc}") from None
+    try:
+        try:
+            write_zip(tmp, data)
+        except OSError as exc:  # a full disk: the partial archive is removed below
+            raise UserError(f"--out {out}: cannot write {name}: {exc.strerror or exc}") from None
         validate_ssp(tmp)
         for variant in sorted(v[:-4] for v in members if v.endswith(".ssd")):
             Execution(read_system(tmp, variant)).close()

@@ -7,11 +7,18 @@ caller's backend nor leaves figures open in its pyplot state.
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["figure", "plot_traces", "plot_convergence"]
+from .files import atomic_path
+
+__all__ = ["figure", "save", "plot_traces", "plot_convergence", "matplotlib_config_dir"]
 
 # One panel per group of like signals, in this order; anything else gets its own panels.
 _GROUPS = (
@@ -27,14 +34,64 @@ _GROUPS = (
 MAX_PANELS = 12
 
 
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)
+
+
+def matplotlib_config_dir() -> str | None:
+    """Call before matplotlib is imported. When matplotlib's config or cache folder cannot be
+    written (a read-only or missing home), matplotlib warns and makes a ``matplotlib-*`` folder
+    in TMPDIR, which a process ending without its atexit handlers (a pool worker) leaves behind.
+    Then ``MPLCONFIGDIR`` is set instead, for this process and its children: to
+    ``<cache>/matplotlib`` (the project's cache, :func:`fmus.bundle.cache_root`) if that is
+    writable, else to a temporary folder this process removes at exit. Returns what it set."""
+    if os.environ.get("MPLCONFIGDIR") or "matplotlib" in sys.modules:  # set, or too late
+        return None
+    home = Path(os.path.expanduser("~"))  # "~" itself when there is no home
+    if sys.platform.startswith(("linux", "freebsd")):  # matplotlib's config and cache folders
+        defaults = [
+            Path(os.environ.get("XDG_CONFIG_HOME") or home / ".config") / "matplotlib",
+            Path(os.environ.get("XDG_CACHE_HOME") or home / ".cache") / "matplotlib",
+        ]
+    else:
+        defaults = [home / ".matplotlib"]
+    if all(d.is_absolute() and _writable(d) for d in defaults):
+        return None
+    try:
+        from fmus.bundle import cache_root
+
+        folder = cache_root() / "matplotlib"
+    except (ImportError, OSError, RuntimeError):  # RuntimeError: no home folder
+        folder = None
+    if folder is None or not _writable(folder):
+        folder = Path(tempfile.mkdtemp(prefix="iwm_matplotlib_"))
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    os.environ["MPLCONFIGDIR"] = str(folder)
+    return str(folder)
+
+
 def figure(**kwargs):
     """A new :class:`matplotlib.figure.Figure` (``kwargs`` as for it) drawn by an Agg canvas."""
+    matplotlib_config_dir()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(**kwargs)
     FigureCanvasAgg(fig)
     return fig
+
+
+def save(fig, path: str | Path, **kwargs) -> Path:
+    """``fig.savefig(path, **kwargs)``, whole or not at all (:func:`orchestrator.files.atomic_path`:
+    a full disk leaves no truncated PNG). Raises ``OSError``."""
+    path = Path(path)
+    with atomic_path(path) as tmp:  # the format from the suffix, which the temporary path keeps
+        fig.savefig(tmp, **kwargs)
+    return path
 
 
 def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
@@ -65,9 +122,7 @@ def plot_traces(df: pd.DataFrame, path: str | Path, *, title: str = "") -> Path:
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path, dpi=110)
 
 
 def plot_convergence(study: dict, path: str | Path) -> Path:
@@ -111,6 +166,4 @@ def plot_convergence(study: dict, path: str | Path) -> Path:
         ax.minorticks_off()
     fig.suptitle(f"{study.get('variant', '')} / {study.get('scenario') or ''}", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path, dpi=110)

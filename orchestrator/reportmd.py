@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .figures import PANELS, figure_controllers, figure_emc, figure_rms, figure_steer
+from .files import write_atomic
 from .findings import ACCEL, CONST, DECEL, RESONANCE, _peak_time, findings, markdown_findings
 from .report import (
     PAPER_TABLE_1,
@@ -117,11 +118,11 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
         else "full runs"
     )
     head = f"SSP `{ssp}`; {mode}; {len(results)} runs, {wall_s:.0f} s wall."
-    (out / "tables.md").write_text(
-        "# iwm-cosim: the paper's study\n\n" + head + "\n\n" + "\n\n".join(tables) + "\n"
+    write_atomic(  # each file whole or not at all
+        out / "tables.md", "# iwm-cosim: the paper's study\n\n" + head + "\n\n" + "\n\n".join(tables) + "\n"
     )
     fmd = markdown_findings(facts)
-    (out / "findings.md").write_text("# Findings\n\n" + fmd + "\n")
+    write_atomic(out / "findings.md", "# Findings\n\n" + fmd + "\n")
     md = [
         "# iwm-cosim: the paper's study",
         "",
@@ -155,7 +156,7 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     if failed:
         md += ["", "## Failed runs", ""] + [f"- {k}: {results[k]['error']}" for k in failed]
-    (out / "report.md").write_text("\n".join(md) + "\n")
+    write_atomic(out / "report.md", "\n".join(md) + "\n")
     return {
         "table_1": t1,
         "table_2": t2,

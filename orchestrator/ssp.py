@@ -39,6 +39,7 @@ from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
 from .errors import SspError
+from .files import read_limited, regular_file
 
 __all__ = [
     "Limits",
@@ -170,6 +171,9 @@ class SspArchive:
             self._root = self.path.resolve()
             self._members = self._scan_folder()
         else:
+            # a device, a FIFO or a socket is refused before it is opened (a FIFO would block,
+            # /dev/zero never end), and so is a file larger than everything it may hold
+            regular_file(self.path, self.name, limits.max_total_bytes, error=SspError)
             try:
                 self._zip = zipfile.ZipFile(self.path)
             except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
@@ -210,7 +214,7 @@ class SspArchive:
         for p in sorted(self._root.rglob("*")):
             if len(members) >= self.limits.max_members:
                 raise SspError(f"{self.name}: more than {self.limits.max_members} files")
-            if p.is_file():
+            if not p.is_dir():  # a FIFO or a device too: reading it is refused by name
                 members[p.relative_to(self._root).as_posix()] = p
         return members
 
@@ -238,10 +242,7 @@ class SspArchive:
         if name not in self._members:
             raise SspError(f"{self.label(name)}: not found")
         if self._zip is None:
-            path = self._folder_file(name)
-            if path.stat().st_size > limit:
-                raise SspError(f"{self.label(name)}: larger than {limit} bytes")
-            return path.read_bytes()
+            return read_limited(self._folder_file(name), self.label(name), limit, error=SspError)
         try:
             with self._zip.open(self._members[name]) as f:
                 data = f.read(limit + 1)
@@ -257,7 +258,9 @@ class SspArchive:
         if name not in self._members:
             raise SspError(f"{self.label(name)}: not found")
         if self._zip is None:
-            return self._folder_file(name)
+            path = self._folder_file(name)
+            regular_file(path, self.label(name), self.limits.max_member_bytes, error=SspError)
+            return path
         dest = Path(tmpdir) / name
         dest.parent.mkdir(parents=True, exist_ok=True)
         limit = self.limits.max_member_bytes

@@ -22,7 +22,6 @@ from .slave import TOLERATED
 __all__ = ["Report", "TOLERATED", "validate", "fmu_problems"]
 
 
-
 @dataclass
 class Report:
     """The outcome for one path: ``errors`` make it invalid, ``warnings`` do not (unless strict)."""
