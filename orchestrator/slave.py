@@ -134,8 +134,9 @@ def description_problems(md) -> list[str]:
     :data:`TOLERATED` ones, and an input aliased to another variable (one valueReference: the
     master would feed the input into that variable, a force read back as something else).
 
-    fmpy's name check is a general parser that costs about 0.5 s per FMU of ours; names without
-    a quoted part are checked by :func:`_structured_name_ok` instead, the same grammar."""
+    fmpy's name check is a general parser, slow enough to double a short run's start-up (it
+    runs once per name); names without a quoted part are checked by :func:`_structured_name_ok`
+    instead, the same grammar."""
     from fmpy.validation import _validate_variable_names, validate_model_description
 
     found = validate_model_description(md, validate_model_structure=True)

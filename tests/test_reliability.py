@@ -390,3 +390,85 @@ def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path):
     assert len(set(counts["shared"][1:])) == 1, counts  # after the first run, nothing new mapped
     assert counts["apart"][-1] - counts["apart"][1] >= 6, counts  # what sharing prevents
     assert len(list((tmp_path / "shared").iterdir())) == 2  # one extraction per FMU (Probe, ToyGain)
+
+
+# -- row 1: after a failure, only the FMI calls the standard allows ---------------------------------------
+class _Recorder:
+    """Stands in for fmpy's FMU2Slave: records the calls Slave.free makes."""
+
+    def __init__(self, calls: list, name: str):
+        self.calls, self.name = calls, name
+
+    def terminate(self):
+        self.calls.append((self.name, "fmi2Terminate"))
+
+    def freeInstance(self):
+        self.calls.append((self.name, "fmi2FreeInstance"))
+
+
+@pytest.mark.parametrize(
+    "status, expected",
+    [
+        (
+            0,
+            [
+                ("a", "fmi2Terminate"),
+                ("a", "fmi2FreeInstance"),
+                ("b", "fmi2Terminate"),
+                ("b", "fmi2FreeInstance"),
+            ],
+        ),
+        (
+            2,
+            [
+                ("a", "fmi2Terminate"),
+                ("a", "fmi2FreeInstance"),
+                ("b", "fmi2Terminate"),
+                ("b", "fmi2FreeInstance"),
+            ],
+        ),
+        (3, [("a", "fmi2FreeInstance"), ("b", "fmi2Terminate"), ("b", "fmi2FreeInstance")]),
+        (4, []),  # fatal: no call on any instance of that FMU
+    ],
+    ids=["ok", "discard", "error", "fatal"],
+)
+def test_free_after_a_failure_makes_only_the_calls_fmi_allows(status, expected):
+    from fmpy.fmi1 import FMICallException
+
+    from orchestrator.slave import Slave
+
+    class File:  # the FmuFile both instances share
+        model_name, fatal = "Toy", False
+
+    calls: list = []
+    a, b = Slave("a", File()), Slave("b", File.__new__(File))
+    b.fmu_file = a.fmu_file
+    for s in (a, b):
+        s.fmu, s.instantiated, s.initialized = _Recorder(calls, s.name), True, True
+    if status:
+        a._fail(FMICallException("fmi2DoStep", status), "fmi2DoStep", 0.1)
+    a.free()
+    b.free()
+    a.free()  # twice: nothing more
+    assert calls == expected
+    assert a.freed and b.freed
+
+
+def test_the_limits_the_docs_state_are_the_codes():
+    """README and docs/design.md state the limits in words; the tests above exercise the constants."""
+    from orchestrator.execution import Execution
+    from orchestrator.files import MAX_TEXT_BYTES
+    from orchestrator.interrupts import GRACE_S
+    from orchestrator.ssp import DEFAULT_LIMITS
+    from orchestrator.sweep import MAX_RUNS
+
+    readme = (ROOT / "README.md").read_text()
+    design = " ".join((ROOT / "docs/design.md").read_text().split())
+    assert (MAX_RUNS, GRACE_S, Execution.MAX_STEPS) == (100_000, 5.0, 10**9)
+    assert (DEFAULT_LIMITS.max_total_bytes, DEFAULT_LIMITS.max_member_bytes) == (2**30, 256 * 2**20)
+    assert DEFAULT_LIMITS.max_xml_bytes == MAX_TEXT_BYTES == 16 * 2**20
+    assert "A sweep runs at most 100 000 runs" in readme and "A sweep runs at most 100 000 runs" in design
+    assert "is stopped 5 s later" in readme and "no step end answers within 5 s" in design
+    assert "an archive above 1 GiB" in readme
+    assert "an archive is at most 1 GiB, a member 256 MiB, an XML document or a sweep spec 16 MiB" in design
+    assert "more than 10⁹ steps" in design
