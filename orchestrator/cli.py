@@ -773,8 +773,11 @@ def main(argv: list[str] | None = None) -> int:
             from .runs import default_ssp
 
             args.ssp = str(default_ssp())
-        # the sweep's own process runs no FMU: Ctrl-C there stops it at once (its workers go too)
-        with interrupts.immediate() if args.func is cmd_sweep else interrupts.deferred():
+        # Commands that step FMUs in this process stop at the master's safe points; the others
+        # (a sweep's or the paper study's own process waits for its workers, validate, export...)
+        # at once, as before: they have no step loop to wait for
+        stepped = args.func in (cmd_run, cmd_compare, cmd_convergence)
+        with interrupts.deferred() if stepped else interrupts.immediate():
             code = args.func(args)
         received = interrupts.requested()
         if received is not None and code == 0:

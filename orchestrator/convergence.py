@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from . import interrupts
 from . import metrics as met
 from .algorithm import ALGORITHMS
 from .errors import SimulationError, UserError
@@ -75,8 +76,10 @@ def reference_run(
         except (KeyError, ValueError, TypeError) as exc:
             raise UserError(f"{prep.system.label}: cannot build the monolithic reference: {exc}") from None
         start = time.perf_counter()
+        interrupts.check()
         try:
-            rec = ref.run(prep.stop_time, record_interval=interval, progress=progress)
+            with interrupts.immediate():  # plain Python, no FMU: a signal may raise anywhere in it
+                rec = ref.run(prep.stop_time, record_interval=interval, progress=progress)
         except (FloatingPointError, ValueError) as exc:
             raise SimulationError(f"monolithic reference failed: {exc}") from None
         wall = time.perf_counter() - start

@@ -173,6 +173,7 @@ class Execution:
         multiples: dict[str, int] | None = None,
         batched: bool = True,
         max_init_passes: int = 50,
+        check: bool = True,
     ):
         if algorithm not in algo.ALGORITHMS:
             raise UserError(f"unknown algorithm {algorithm!r}; choose one of {', '.join(algo.ALGORITHMS)}")
@@ -180,6 +181,7 @@ class Execution:
         self.algorithm_name = algorithm
         self.batched = batched
         self.max_init_passes = max_init_passes
+        self._check_fmus = check  # FmuFile's model description checks (validate lists them itself)
         self._tmp = tempfile.TemporaryDirectory(prefix="iwm_exec_")
         self.fmus: dict[str, FmuFile] = {}  # component name -> FMU file (shared per source)
         self.slaves: dict[str, Slave] = {}
@@ -214,11 +216,14 @@ class Execution:
                 tmp = Path(self._tmp.name) / f"fmu{len(by_source)}"
                 path = self.system.archive.file(comp.source, tmp / "file")
                 by_source[comp.source] = FmuFile(
-                    path, label=self.system.archive.label(comp.source), tmpdir=tmp / "x"
+                    path,
+                    label=self.system.archive.label(comp.source),
+                    tmpdir=tmp / "x",
+                    check=self._check_fmus,
                 )
+                self._check_units(by_source[comp.source])
             fmu = by_source[comp.source]
             self.fmus[comp.name] = fmu
-            self._check_units(fmu)
             for c in comp.connectors.values():
                 var = fmu.variables.get(c.name)
                 where = f"{self.system.label}: component {comp.name!r} ({fmu.model_name})"
@@ -242,12 +247,13 @@ class Execution:
         """A unit the SSD and the FMU both define must mean the same in both: connections are
         checked by unit (``_same_unit``), so a redefined ``m`` would connect metres to seconds."""
         for u in fmu.md.unitDefinitions:
-            if u.name in self.system.units:
+            # an FMU unit without a BaseUnit says nothing of what it is (FMI 2.0): nothing to compare
+            if u.name in self.system.units and u.baseUnit is not None:
                 ssd, own = unit_key(self.system.units[u.name]), unit_key(u.baseUnit)
                 if ssd != own:
                     raise UserError(
-                        f"{self.system.label}: unit {u.name!r} is {ssd or 'dimensionless'} in the SSD's "
-                        f"Units but {own or 'dimensionless'} in {fmu.label}: one name, two units"
+                        f"{self.system.label}: unit {u.name!r} is {_unit_text(ssd)} in the SSD's Units "
+                        f"but {_unit_text(own)} in {fmu.label}: one name, two units"
                     )
 
     def _check_connections(self) -> None:
@@ -642,12 +648,15 @@ class Execution:
         """Terminate and free every instance and remove the extracted FMUs; never raises."""
         if self.closed:
             return
-        for slave in self.slaves.values():
-            slave.free()
-        for f in getattr(self, "_fmu_files", []):
-            f.close()
-        self._tmp.cleanup()
-        self.closed = True
+        with interrupts.holding():  # a Ctrl-C pressed again must not leave instances or folders
+            try:
+                for slave in self.slaves.values():
+                    slave.free()
+                for f in getattr(self, "_fmu_files", []):
+                    f.close()
+            finally:
+                self._tmp.cleanup()
+                self.closed = True
 
     def __enter__(self):
         return self
@@ -670,10 +679,17 @@ def _same_unit(a: str | None, b: str | None, units: dict[str, dict]) -> bool:
 _BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
+def _unit_text(key: dict[str, float]) -> str:
+    """A :func:`unit_key` for a message: ``kg·m·s^-2``, ``factor 0.001``, or ``1``."""
+    parts = [k if v == 1 else f"{k}^{v:g}" for k, v in key.items() if k in _BASE]
+    parts += [f"{k} {v:g}" for k, v in key.items() if k not in _BASE]
+    return "·".join(parts) if parts else "1 (dimensionless)"
+
+
 def unit_key(definition) -> dict[str, float]:
     """A unit's definition, comparable: base-unit exponents, factor and offset that differ from
     the defaults, from an SSD's ``ssc:BaseUnit`` attributes (a dict) or an FMU's fmpy
-    ``BaseUnit`` (``None``: no base unit given, dimensionless)."""
+    ``BaseUnit``."""
     if definition is None:
         definition = {}
     elif not isinstance(definition, dict):

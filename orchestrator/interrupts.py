@@ -11,8 +11,12 @@ there, and a command that has finished says so with exit code 130.
 Two ways out of a run stuck inside an FMU, both said on stderr: a second signal raises at once,
 wherever it lands; and a first one that arrives while the master steps (:func:`stepping`) and
 is not acted on within :data:`GRACE_S` (an FMU's ``fmi2DoStep`` that blocks) is sent again by
-the process itself. Outside the step loop (instantiating FMUs, compiling their kernels, writing
-results) only a second signal forces it: a ``KeyboardInterrupt`` there is what crashes.
+a watchdog thread. Outside the step loop (instantiating FMUs, compiling their kernels, writing
+results) only a second signal forces it: a ``KeyboardInterrupt`` there is what crashes. While
+instances are freed (:func:`holding`) no signal raises. Both ways need the FMU to be running
+Python (a pythonfmu FMU's code, ours included) or a system call: Python acts on a signal only
+between its own bytecodes, so native code that loops without returning is stopped by SIGKILL
+alone.
 """
 
 from __future__ import annotations
@@ -20,14 +24,37 @@ from __future__ import annotations
 import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["GRACE_S", "SIGNALS", "check", "deferred", "immediate", "requested", "reset", "stepping"]
+__all__ = [
+    "GRACE_S",
+    "SIGNALS",
+    "check",
+    "deferred",
+    "holding",
+    "immediate",
+    "requested",
+    "reset",
+    "stepping",
+]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 GRACE_S = 5.0  # s a first signal waits for a safe point while the master steps
-_state: dict = {"depth": 0, "signal": None, "stepping": False, "timer": None}
+_POLL_S = 0.1
+# Plain assignments only: the handler runs between two bytecodes of the main thread, which may
+# hold any lock at that moment (so it takes none and starts no thread).
+_state: dict = {
+    "depth": 0,
+    "signal": None,  # the first signal received, until reset
+    "since": 0.0,  # its time.monotonic()
+    "acted": False,  # check() raised for it
+    "forced": False,  # the watchdog re-sent it
+    "stepping": False,
+    "holding": False,
+    "stop": None,  # the running watchdog's stop flag (a list, so each thread has its own)
+}
 
 
 def requested() -> int | None:
@@ -38,14 +65,13 @@ def requested() -> int | None:
 def check() -> None:
     """Raise ``KeyboardInterrupt`` if a signal was received (called by the master at safe points)."""
     if _state["signal"] is not None:
-        _cancel()
+        _state["acted"] = True
         raise KeyboardInterrupt
 
 
 def reset() -> None:
     """Forget a received signal (for a caller that has acted on it and goes on)."""
-    _cancel()
-    _state["signal"] = None
+    _state.update(signal=None, since=0.0, acted=False, forced=False)
 
 
 @contextmanager
@@ -60,35 +86,54 @@ def stepping() -> Iterator[None]:
         _state["stepping"] = outer
 
 
-def _cancel() -> None:
-    timer, _state["timer"] = _state["timer"], None
-    if timer is not None:
-        timer.cancel()
+@contextmanager
+def holding() -> Iterator[None]:
+    """Within the block (freeing instances, removing folders) no signal raises, not even a
+    second one: it is recorded, and acted on after."""
+    outer = _state["holding"]
+    _state["holding"] = True
+    try:
+        yield
+    finally:
+        _state["holding"] = outer
 
 
-def _force(signum: int) -> None:  # on the timer's thread
-    if _state["signal"] is not None and _state["stepping"] and _state["timer"] is not None:
-        os.write(2, f"iwm-cosim: no macro step ended within {GRACE_S:g} s: stopping at once\n".encode())
-        _state["timer"] = None
-        os.kill(os.getpid(), signum)  # a real signal: it also cuts short a blocking call
+def _watch(stop: list) -> None:
+    """The watchdog thread: re-sends a first signal that the step loop has not acted on within
+    :data:`GRACE_S` (a real signal: it also cuts a blocking system call short)."""
+    while not stop:
+        time.sleep(_POLL_S)
+        signum = _state["signal"]
+        if (
+            signum is not None
+            and not (_state["acted"] or _state["forced"] or _state["holding"])
+            and _state["stepping"]
+            and time.monotonic() - _state["since"] > GRACE_S
+        ):
+            _state["forced"] = True
+            os.write(2, f"iwm-cosim: no macro step ended within {GRACE_S:g} s: stopping at once\n".encode())
+            os.kill(os.getpid(), signum)
 
 
 def _handler(signum, frame):
-    if _state["signal"] is not None:
-        if _state["timer"] is not None:  # not sent by _force, which said so
-            os.write(2, b"iwm-cosim: second interrupt: stopping at once\n")
-        raise KeyboardInterrupt
-    _state["signal"] = signum
-    timer = threading.Timer(GRACE_S, _force, args=(signum,))
-    timer.daemon = True
-    _state["timer"] = timer
-    timer.start()
-    name = signal.Signals(signum).name
-    os.write(
-        2,
-        f"iwm-cosim: {name} received: stopping at the next safe point, with what was recorded "
-        "written (send it again to stop at once)\n".encode(),
-    )
+    if _state["signal"] is None:
+        _state.update(signal=signum, since=time.monotonic())
+        name = signal.Signals(signum).name
+        os.write(
+            2,
+            f"iwm-cosim: {name} received: stopping at the next safe point, with what was recorded "
+            "written (send it again to stop at once)\n".encode(),
+        )
+        return
+    if _state["holding"]:
+        return
+    if _state["forced"]:  # the watchdog's: moot once the loop acted or ended
+        if _state["acted"] or not _state["stepping"]:
+            return
+    else:
+        os.write(2, b"iwm-cosim: second interrupt: stopping at once\n")
+    _state["acted"] = True
+    raise KeyboardInterrupt
 
 
 @contextmanager
@@ -102,7 +147,10 @@ def deferred() -> Iterator[None]:
     outer = _state["depth"] == 0
     previous = {}
     if outer:
-        _state["signal"] = None
+        reset()
+        stop: list = []
+        _state["stop"] = stop
+        threading.Thread(target=_watch, args=(stop,), name="iwm-cosim-interrupts", daemon=True).start()
         for s in SIGNALS:
             previous[s] = signal.signal(s, _handler)
     _state["depth"] += 1
@@ -111,7 +159,7 @@ def deferred() -> Iterator[None]:
     finally:
         _state["depth"] -= 1
         if outer:
-            _cancel()
+            _state["stop"].append(True)
             for s, h in previous.items():
                 signal.signal(s, h if h is not None else signal.SIG_DFL)
 

@@ -109,6 +109,9 @@ def run_isolated(ssp, kwargs: dict, progress=None):
             stdin=subprocess.PIPE,
             pass_fds=(write_fd,),
             env=env,
+            # its own session: a terminal's Ctrl-C reaches this process only, which passes one on
+            # (two in a row would stop the child at once, wherever it is)
+            start_new_session=True,
         )
     finally:
         os.close(write_fd)

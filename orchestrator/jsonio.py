@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 __all__ = ["jsonable", "dumps", "write_json"]
@@ -39,10 +38,7 @@ def write_json(path: str | Path, obj) -> None:
     """Write ``obj`` to ``path`` atomically (a temporary file in the same folder, then renamed), so
     a reader or an interrupted writer sees the old file or the new one, never half of one.
     Raises ``OSError``."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    from .files import atomic_path
+
+    with atomic_path(path) as tmp:
         tmp.write_text(dumps(obj, indent=1) + "\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)

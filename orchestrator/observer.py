@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import UserError
-from .files import atomic_path, read_limited, write_atomic
+from .files import atomic_path, read_limited, regular_file, write_atomic
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
@@ -30,6 +30,7 @@ if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is mad
 __all__ = ["Observer", "write_parquet", "write_csv", "read_recording", "UNITS_KEY"]
 
 UNITS_KEY = "units"
+MAX_RECORDING_BYTES = 4 * 2**30  # far above any run of ours (10 s at 1 ms: a few MB)
 
 
 class Observer:
@@ -167,6 +168,7 @@ def write_csv(df: pd.DataFrame, path: str | Path) -> Path:
 def read_recording(path: str | Path) -> pd.DataFrame:
     """Read a recording written by :func:`write_parquet` or :func:`write_csv`, units included."""
     path = Path(path)
+    regular_file(path, str(path), MAX_RECORDING_BYTES)  # not a FIFO or a device, not unbounded
     if path.suffix == ".parquet":
         import pyarrow.parquet as pq
 

@@ -7,6 +7,7 @@ instances share it.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import itertools
@@ -14,6 +15,7 @@ import logging
 import re
 import shutil
 import tempfile
+import threading
 import weakref
 from collections import deque
 from pathlib import Path
@@ -37,7 +39,8 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from .errors import SimulationError, UserError, one_line
-from .ssp import SspArchive, parse_xml
+from .files import regular_file
+from .ssp import DEFAULT_LIMITS, SspArchive, parse_xml
 
 __all__ = [
     "FmuFile",
@@ -154,15 +157,22 @@ def description_problems(md) -> list[str]:
 
 
 def input_aliases(md) -> list[str]:
-    """An input that shares its valueReference (and type) with another variable, named."""
+    """An input that shares its valueReference (and type) with an output, a parameter or another
+    input, named: setting it would set them. (FMI 2.0 allows alias sets, and a Modelica export
+    routinely aliases an input with a local such as ``gain.u``: those are left alone.)"""
     problems = []
     by_ref: dict[tuple[str, int], list] = {}
     for v in md.modelVariables:
         by_ref.setdefault((v.type, v.valueReference), []).append(v)
     for (kind, vr), group in by_ref.items():
         inputs = [v for v in group if v.causality == "input"]
-        if inputs and len(group) > 1:
-            others = ", ".join(f"{v.name!r} ({v.causality})" for v in group if v is not inputs[0])
+        clash = (
+            [v for v in group if v.causality in ("input", "output", "parameter") and v is not inputs[0]]
+            if inputs
+            else []
+        )
+        if clash:
+            others = ", ".join(f"{v.name!r} ({v.causality})" for v in clash)
             problems.append(
                 f"input {inputs[0].name!r} shares {kind} valueReference {vr} with {others}: setting "
                 "the input would set them too"
@@ -183,7 +193,7 @@ def share_extractions(root: str | Path) -> None:
     1 MB behind. From one folder the dynamic linker hands back the library already loaded."""
     global _SHARED
     Path(root).mkdir(parents=True, exist_ok=True)
-    _SHARED = {"root": str(root), "dirs": {}}
+    _SHARED = {"root": str(root), "dirs": {}, "lock": threading.Lock()}  # a worker's threads share it
 
 
 class FmuFile:
@@ -200,6 +210,10 @@ class FmuFile:
     def __init__(
         self, path: str | Path, *, label: str | None = None, tmpdir: Path | None = None, check: bool = True
     ):
+        with _SHARED["lock"] if _SHARED is not None else contextlib.nullcontext():
+            self._open(path, label, tmpdir, check)
+
+    def _open(self, path, label, tmpdir, check) -> None:
         self.path = Path(path)
         self.label = label or str(self.path)
         self._own_tmp = tmpdir is None
@@ -210,14 +224,12 @@ class FmuFile:
             raise UserError(f"{self.label}: not an FMU file (a folder)")
         shared = None
         if _SHARED is not None:  # one extraction per content for the process (share_extractions)
+            regular_file(self.path, self.label, DEFAULT_LIMITS.max_total_bytes)
             with open(self.path, "rb") as f:
                 self._digest = hashlib.file_digest(f, "sha256").hexdigest()
             shared = _SHARED["dirs"].get(self._digest)
-            if shared is None:
-                tmpdir = Path(_SHARED["root"]) / self._digest[:16]
-                shutil.rmtree(tmpdir, ignore_errors=True)  # a previous, unfinished extraction
-            else:
-                tmpdir = shared
+            # a new folder per extraction: after a fatal one, the binary loads afresh, elsewhere
+            tmpdir = shared or Path(tempfile.mkdtemp(prefix=self._digest[:12] + "_", dir=_SHARED["root"]))
             self._own_tmp = False
         with SspArchive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
             if "modelDescription.xml" not in zf:
@@ -385,7 +397,10 @@ class Slave:
 
     def _fail(self, exc: FMICallException, what: str, time: float | None) -> SimulationError:
         self.failed = True
-        self.status = max(self.status, int(exc.status) if isinstance(exc.status, int) else 4)
+        # fmi2Pending (a co-simulation call that returns later: we never ask for one) or an
+        # unknown status counts as an error, not a fatal one (which would leave it unfreed)
+        status = exc.status if isinstance(exc.status, int) and 0 <= exc.status <= 4 else 3
+        self.status = max(self.status, status)
         if self.status >= 4:
             self.fmu_file.fatal = True
         status = STATUS[exc.status] if 0 <= exc.status < len(STATUS) else exc.status
@@ -475,7 +490,10 @@ class Slave:
                 "Boolean": self.fmu.getBoolean,
                 "String": self.fmu.getString,
             }[var.type]
-            value = get([var.valueReference])[0]
+            try:
+                value = get([var.valueReference])[0]
+            except FMICallException as exc:
+                raise self._fail(exc, exc.function, None) from None
             out.append(bool(value) if var.type == "Boolean" else value)
         return out
 
@@ -557,7 +575,12 @@ class Slave:
         if self.fmu is None or self.freed:
             return
         self.freed = True
-        _SLAVES.pop(self._env, None)
+        try:
+            self._release()
+        finally:
+            _SLAVES.pop(self._env, None)  # after the calls: what the FMU logs in them is its own
+
+    def _release(self) -> None:
         if getattr(self.fmu_file, "fatal", False):
             log.debug("%s: not freed: its FMU returned fmi2Fatal, after which FMI allows no call", self.name)
             return

@@ -214,6 +214,8 @@ class SspArchive:
         for p in sorted(self._root.rglob("*")):
             if len(members) >= self.limits.max_members:
                 raise SspError(f"{self.name}: more than {self.limits.max_members} files")
+            if p.is_symlink() and not p.exists():  # dangling: an editor's lock file, say
+                continue
             if not p.is_dir():  # a FIFO or a device too: reading it is refused by name
                 members[p.relative_to(self._root).as_posix()] = p
         return members

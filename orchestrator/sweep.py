@@ -241,13 +241,22 @@ def points(spec: SweepSpec) -> list[dict]:
     return list(iter_points(spec))
 
 
+def _cores() -> int:
+    """The cores this process may run on (its CPU affinity: a container's or a batch job's
+    share, not the host's count)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def local_workers(requested: int, runs: int) -> tuple[int, str | None]:
     """The number of worker processes of a local cluster for ``runs`` runs: ``requested``, at most
     one per run and one per CPU core; and a note saying so when it is fewer than ``requested``
     (else ``None``). ``requested`` below 1 is a :class:`UserError`."""
     if requested < 1:
         raise UserError(f"--workers {requested}: must be at least 1")
-    cores = os.cpu_count() or 1
+    cores = _cores()
     n = max(1, min(requested, runs, cores))
     if n == requested:
         return n, None
@@ -268,9 +277,9 @@ def run_point(spec: SweepSpec, point: dict, tmpdir: str | None = None) -> dict:
     if tmpdir is not None and tempfile.tempdir != tmpdir:
         os.makedirs(tmpdir, exist_ok=True)
         tempfile.tempdir = tmpdir
-    _share_extractions()
     overrides = list(spec.fixed) + _overrides(point)
     try:
+        _share_extractions()
         r = run(
             spec.ssp,
             variant=spec.variant,

@@ -91,7 +91,9 @@ def _validate_ssp(path: str, report: Report) -> None:
     with archive:
         report.variants = variants(archive)
         for v in report.variants:
-            with Execution(read_system(archive, v)) as ex:  # FMUs, connectors, connections, loops
+            with Execution(
+                read_system(archive, v), check=False
+            ) as ex:  # fmu_problems lists all  # FMUs, connectors, connections, loops
                 for comp in ex.system.components:
                     if comp.source not in seen:  # each FMU file once, as `validate X.fmu` would
                         seen.add(comp.source)

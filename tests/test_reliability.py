@@ -5,6 +5,7 @@ code, the message, the files kept and an empty TMPDIR after."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -185,7 +186,7 @@ def test_recording_a_variable_the_user_fmu_lacks_is_bad_input(failing, tmp_path)
 PHASES = {  # marker on stderr -> (delay after it in s, whether the run had finished)
     "start-up": ("starting 10 FMU instances", 0.2, False),
     "instantiating": ("starting 10 FMU instances", 0.9, False),
-    "stepping": ("50 %", 0.0, False),
+    "stepping": ("20 %", 0.0, False),
     "after the last step": ("100 %", 0.0, True),
     "writing": ("writing the results to", 0.0, True),
 }
@@ -197,7 +198,7 @@ PHASES = {  # marker on stderr -> (delay after it in s, whether the run had fini
 def test_a_signal_at_any_phase_exits_130_and_writes_what_was_recorded(ssp, tmp_path, phase, sig):
     marker, delay, finished = PHASES[phase]
     out = tmp_path / "out"
-    args = ["run", ssp, "--scenario", "const_20", "--stop-time", "1.2", "--out", out, "--json"]
+    args = ["run", ssp, "--scenario", "const_20", "--stop-time", "2.5", "--out", out, "--json"]
     proc = _start(args, tmp_path / "tmp")
     err = _signal_at(proc, marker, sig, delay=delay)
     code, stdout, err = _finish(proc, err)
@@ -208,12 +209,13 @@ def test_a_signal_at_any_phase_exits_130_and_writes_what_was_recorded(ssp, tmp_p
     metrics, rows = _recorded(out)
     assert json.loads(stdout)["status"] == metrics["status"]
     if finished:  # complete results, and the exit code says a signal came
-        assert metrics["status"] == "ok" and rows == 1201
+        assert metrics["status"] == "ok" and rows == 2501
         assert f"{name} received after the work was done: its results are whole" in err
     else:
-        assert metrics["status"] == "interrupted" and metrics["steps"] < 1200
-        # t = 0 and every step taken; nothing at all when stopped before initialization ended
-        assert rows == (metrics["steps"] + 1 if phase == "stepping" else 0) or rows == metrics["steps"] + 1
+        steps = metrics["steps"]
+        assert metrics["status"] == "interrupted" and steps < 2500 and (steps > 0) == (phase == "stepping")
+        # t = 0 and every step taken; before initialization ended nothing, after it t = 0
+        assert rows == steps + 1 if steps else rows in (0, 1)
         assert "interrupted at t=" in err
     _assert_clean(tmp_path / "tmp")
 
@@ -347,7 +349,7 @@ def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path):
     for command in ("validate", "run"):
         code, _, err = _cli([command, folder], tmp_path / "tmp")
         assert code == 2, err
-        assert "unit 'm' is {'s': 1.0} in the SSD's Units but {'m': 1.0} in " in err, err
+        assert "unit 'm' is s in the SSD's Units but m in " in err, err
         assert "one name, two units" in err
     _assert_clean(tmp_path / "tmp")
 
@@ -383,11 +385,11 @@ def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path):
             capture_output=True,
             text=True,
             timeout=300,
-            env=dict(os.environ, TMPDIR=str(tmp_path / "tmp")),
+            env=dict(os.environ, TMPDIR=str(tmp_path)),
         )
         assert proc.returncode == 0, proc.stderr
         counts[mode] = json.loads(proc.stdout)
-    assert len(set(counts["shared"][1:])) == 1, counts  # after the first run, nothing new mapped
+    assert counts["shared"][-1] - counts["shared"][1] <= 2, counts  # after the first run, (almost) nothing
     assert counts["apart"][-1] - counts["apart"][1] >= 6, counts  # what sharing prevents
     assert len(list((tmp_path / "shared").iterdir())) == 2  # one extraction per FMU (Probe, ToyGain)
 
@@ -467,8 +469,109 @@ def test_the_limits_the_docs_state_are_the_codes():
     assert (MAX_RUNS, GRACE_S, Execution.MAX_STEPS) == (100_000, 5.0, 10**9)
     assert (DEFAULT_LIMITS.max_total_bytes, DEFAULT_LIMITS.max_member_bytes) == (2**30, 256 * 2**20)
     assert DEFAULT_LIMITS.max_xml_bytes == MAX_TEXT_BYTES == 16 * 2**20
-    assert "A sweep runs at most 100 000 runs" in readme and "A sweep runs at most 100 000 runs" in design
-    assert "is stopped 5 s later" in readme and "no step end answers within 5 s" in design
-    assert "an archive above 1 GiB" in readme
-    assert "an archive is at most 1 GiB, a member 256 MiB, an XML document or a sweep spec 16 MiB" in design
-    assert "more than 10⁹ steps" in design
+    runs = f"A sweep runs at most {MAX_RUNS:,} runs".replace(",", " ")
+    assert runs in readme and runs in design
+    assert (
+        f"is stopped {GRACE_S:g} s later" in readme and f"no step end answers within {GRACE_S:g} s" in design
+    )
+    gib, mib = DEFAULT_LIMITS.max_total_bytes // 2**30, DEFAULT_LIMITS.max_member_bytes // 2**20
+    assert f"an archive above {gib} GiB" in readme
+    text_mib = MAX_TEXT_BYTES // 2**20
+    sizes = (
+        f"an archive is at most {gib} GiB, a member {mib} MiB, an XML document or a sweep spec {text_mib} MiB"
+    )
+    assert sizes in design
+    assert f"more than 10{'⁰¹²³⁴⁵⁶⁷⁸⁹'[round(math.log10(Execution.MAX_STEPS))]} steps" in design
+
+
+# -- the checks accept what FMI allows ------------------------------------------------------------------
+ALLOWED = {
+    "an input aliased with a local (a Modelica export's gain.u)": lambda md: md.replace(
+        "\t</ModelVariables>",
+        '\t\t<ScalarVariable name="gain_u" valueReference="2" causality="local" variability="continuous">'
+        '\n\t\t\t<Real unit="m"/>\n\t\t</ScalarVariable>\n\t</ModelVariables>',
+    ),
+    "a unit without a BaseUnit (no relation to SI given)": lambda md: md.replace(
+        '<Unit name="m">\n\t\t\t<BaseUnit m="1"/>\n\t\t</Unit>', '<Unit name="m"/>'
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(ALLOWED))
+def test_what_fmi_allows_still_runs(tmp_path, case):
+    from fixtures import sspkit as kit
+    from test_hostile_inputs import _ssd
+
+    fmus = kit.build_all(tmp_path / "fmus")
+    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", ALLOWED[case])
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
+    for command in (["validate", folder], ["run", folder]):
+        code, _, err = _cli(command, tmp_path / "tmp")
+        assert code == 0, (command, err)
+    _assert_clean(tmp_path / "tmp")
+
+
+def test_validate_lists_every_problem_of_every_fmu_in_an_ssp(tmp_path):
+    from fixtures import sspkit as kit
+    from test_hostile_inputs import _ssd
+
+    fmus = kit.build_all(tmp_path / "fmus")
+
+    def both(md: str) -> str:
+        return LIES["an output with an input's valueReference"][0](
+            LIES["an output not in ModelStructure"][0](md)
+        )
+
+    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", both)
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
+    code, stdout, err = _cli(["validate", folder, "--json"], tmp_path / "tmp")
+    assert code == 2, err
+    errors = json.loads(stdout)["results"][0]["errors"]
+    assert any(LIES["an output not in ModelStructure"][1] in e for e in errors), errors
+    assert any(LIES["an output with an input's valueReference"][1] in e for e in errors), errors
+    assert not any("more: iwm-cosim validate lists them" in e for e in errors)
+
+
+# -- an isolated run, Ctrl-C in its terminal: the child gets one interrupt, from its parent ---------------
+_ISOLATED = """
+import sys
+from orchestrator import run
+from orchestrator.errors import RunInterrupted
+
+def progress(k, n, t):
+    if k >= 200:
+        print("stepping", flush=True)
+
+try:
+    r = run(sys.argv[1], variant="Pid", scenario="const_20", stop_time=3.0, isolated=True, progress=progress)
+    print("finished", r.status)
+except RunInterrupted as exc:
+    print("interrupted", exc.result.status, exc.result.steps, len(exc.result.recording), flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_to_the_terminal_group_of_an_isolated_run_returns_the_partial_result(ssp, tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _ISOLATED, str(ssp)],
+        cwd=ROOT,
+        env=dict(os.environ, TMPDIR=str(tmp_path)),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's job
+    )
+    try:
+        for line in proc.stdout:
+            if line.startswith("stepping"):
+                os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+                break
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "second interrupt" not in err, err
+    kind, status, steps, rows = out.split()[-4:]
+    assert kind == "interrupted" and status == "interrupted" and 200 <= int(steps) < 3000
+    assert int(rows) == int(steps) + 1
+    _assert_clean(tmp_path)

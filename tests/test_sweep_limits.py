@@ -234,11 +234,16 @@ def test_the_log_gains_a_column_a_row_brings_and_sweep_csv_ends_in_grid_order(ca
 
 # -- 2. local workers: at most one per run and per core -------------------------------------------
 def test_local_workers_are_capped_by_runs_and_cores(monkeypatch):
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    real = sw._cores
+    assert real() == len(os.sched_getaffinity(0))  # this process's cores, not the host's
+    monkeypatch.setattr(sw, "_cores", lambda: 2)
     assert sw.local_workers(200, 4) == (2, "--workers 200 capped to 2 (4 runs, 2 cores)")
     assert sw.local_workers(2, 1) == (1, "--workers 2 capped to 1 (1 run, 2 cores)")
     assert sw.local_workers(2, 4) == (2, None) and sw.local_workers(1, 4) == (1, None)
-    monkeypatch.setattr(os, "cpu_count", lambda: None)  # unknown: one
+    monkeypatch.setattr(sw, "_cores", real)
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert sw._cores() == 1  # unknown: one
     assert sw.local_workers(3, 4) == (1, "--workers 3 capped to 1 (4 runs, 1 core)")
     with pytest.raises(UserError, match="--workers 0: must be at least 1"):
         sw.local_workers(0, 4)
@@ -255,7 +260,7 @@ def test_sweep_with_200_workers_says_it_starts_fewer(capsys, monkeypatch, tmp_pa
         return real(*args, **kwargs)
 
     monkeypatch.setattr(distributed, "LocalCluster", spy)
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(sw, "_cores", lambda: 2)
     spec = _spec(tmp_path, folder, '"g.gain" = [1.0, 2.0, 3.0]')
     code, out, err = _cli(capsys, "sweep", spec, "--workers", "200", "--json")
     assert code == 0, err
