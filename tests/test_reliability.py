@@ -213,7 +213,9 @@ def test_a_signal_at_any_phase_exits_130_and_writes_what_was_recorded(ssp, tmp_p
         assert f"{name} received after the work was done: its results are whole" in err
     else:
         steps = metrics["steps"]
-        assert metrics["status"] == "interrupted" and steps < 2500 and (steps > 0) == (phase == "stepping")
+        # (start-up's signals land within about a second of the start line: in instantiation,
+        # initialization or, on a fast machine, the first steps -- clean in each)
+        assert metrics["status"] == "interrupted" and steps < 2500 and (steps > 0 or phase != "stepping")
         # t = 0 and every step taken; before initialization ended nothing, after it t = 0
         assert rows == steps + 1 if steps else rows in (0, 1)
         assert "interrupted at t=" in err

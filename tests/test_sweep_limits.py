@@ -312,7 +312,8 @@ def test_sigterm_while_points_run_keeps_the_finished_ones_and_leaves_tmpdir_empt
 
     import pandas as pd
 
-    spec = _spec(tmp_path, folder, '"g.gain" = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]', stop_time=1.0)
+    gains = [float(g) for g in range(1, 13)]  # enough that some are still to run, however fast
+    spec = _spec(tmp_path, folder, f'"g.gain" = {gains}', stop_time=1.0)
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "orchestrator.cli", "sweep", spec, "--workers", "2", "--out", out],
@@ -329,7 +330,7 @@ def test_sigterm_while_points_run_keeps_the_finished_ones_and_leaves_tmpdir_empt
     err = []
     try:
         deadline = time.monotonic() + WAIT
-        while not (err and err[-1].startswith("sweep: 1/6 ")):
+        while not (err and err[-1].startswith("sweep: 1/12 ")):
             err.append(lines.get(timeout=max(0.1, deadline - time.monotonic())))
         if to == "group":
             os.killpg(proc.pid, signal.SIGTERM)
@@ -345,7 +346,7 @@ def test_sigterm_while_points_run_keeps_the_finished_ones_and_leaves_tmpdir_empt
     assert proc.returncode == 130, "".join(err)
     assert any("interrupted; the finished points are in" in ln for ln in err), err
     table = pd.read_csv(out / "sweep.csv")
-    assert list(table["g.gain"]) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]  # in grid order, whole
+    assert list(table["g.gain"]) == gains  # in grid order, whole
     statuses = list(table["status"])
     assert "ok" in statuses and "interrupted" in statuses and set(statuses) <= {"ok", "interrupted"}
     assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
