@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,13 @@ def ssp() -> Path:
 
 
 _FMU_FILES: dict = {}  # (FMU path, extraction folder) -> orchestrator.slave.FmuFile, shared
+_OWN_FILES: list = []  # every FmuFile extracted to its own temporary folder: removed at exit
+
+
+@atexit.register
+def _remove_extractions() -> None:
+    for f in _OWN_FILES:
+        f.close()
 
 
 class FmuRunner:
@@ -44,6 +52,8 @@ class FmuRunner:
         key = (str(path), str(unzipdir))
         if unzipdir is None or key not in _FMU_FILES:
             _FMU_FILES[key] = FmuFile(path, tmpdir=unzipdir)
+            if unzipdir is None:
+                _OWN_FILES.append(_FMU_FILES[key])
         self.file = _FMU_FILES[key]
         self.md = self.file.md
         self.var = self.file.variables
