@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="write recording (Parquet, CSV), metrics JSON and PNG traces here"
     )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=cmd_run)
+    p.set_defaults(func=cmd_run, steps_fmus=True, plots=True)
 
     p = sub.add_parser(
         "compare",
@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=cmd_compare)
+    p.set_defaults(func=cmd_compare, steps_fmus=True)
 
     p = sub.add_parser(
         "export",
@@ -242,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stop-time", type=_positive_float, metavar="T", help="stop time (default: scenario)")
     p.add_argument("--out", metavar="DIR", help="write convergence.json, convergence.csv and a PNG here")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=cmd_convergence)
+    p.set_defaults(func=cmd_convergence, steps_fmus=True, plots=True)
 
     p = sub.add_parser(
         "paper",
@@ -258,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="stop each run 1 s after its RMS window opens")
     p.add_argument("--workers", type=int, default=2, metavar="N", help="parallel runs (default 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=cmd_paper)
+    p.set_defaults(func=cmd_paper, plots=True)
 
     p = sub.add_parser(
         "sweep",
@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", metavar="DIR", default="results/uef", help="output folder (default results/uef)")
     p.add_argument("--json", action="store_true", help="print the table as one JSON object on stdout")
-    p.set_defaults(func=cmd_uef)
+    p.set_defaults(func=cmd_uef, plots=True)
     return parser
 
 
@@ -765,7 +765,7 @@ def main(argv: list[str] | None = None) -> int:
             level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler], force=True
         )
         _check_io()  # io limits (tests/test_io_limits.py): TMPDIR usable, stdout failures caught
-        if args.func in (cmd_run, cmd_convergence, cmd_paper, cmd_uef):  # the commands that plot
+        if getattr(args, "plots", False):  # the commands' set_defaults say what they do
             from .plots import matplotlib_config_dir
 
             matplotlib_config_dir()  # before any worker process starts: they inherit it
@@ -776,8 +776,7 @@ def main(argv: list[str] | None = None) -> int:
         # Commands that step FMUs in this process stop at the master's safe points; the others
         # (a sweep's or the paper study's own process waits for its workers, validate, export...)
         # at once, as before: they have no step loop to wait for
-        stepped = args.func in (cmd_run, cmd_compare, cmd_convergence)
-        with interrupts.deferred() if stepped else interrupts.immediate():
+        with interrupts.deferred() if getattr(args, "steps_fmus", False) else interrupts.immediate():
             code = args.func(args)
         received = interrupts.requested()
         if received is not None and code == 0:

@@ -581,7 +581,7 @@ class Slave:
             _SLAVES.pop(self._env, None)  # after the calls: what the FMU logs in them is its own
 
     def _release(self) -> None:
-        if getattr(self.fmu_file, "fatal", False):
+        if self.fmu_file.fatal:
             log.debug("%s: not freed: its FMU returned fmi2Fatal, after which FMI allows no call", self.name)
             return
         if self.initialized and self.status < 3:

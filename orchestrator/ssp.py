@@ -39,7 +39,7 @@ from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
 from .errors import SspError
-from .files import read_limited, regular_file
+from .files import MAX_TEXT_BYTES, read_limited, regular_file
 
 __all__ = [
     "Limits",
@@ -80,7 +80,7 @@ class Limits:
     max_members: int = 4096
     max_member_bytes: int = 256 * 2**20  # one FMU
     max_total_bytes: int = 1024 * 2**20
-    max_xml_bytes: int = 16 * 2**20
+    max_xml_bytes: int = MAX_TEXT_BYTES
 
 
 DEFAULT_LIMITS = Limits()

@@ -20,11 +20,9 @@ from types import SimpleNamespace
 
 import pytest
 from fixtures import sspkit as kit
-from fixtures.sspkit import Comp, Conn
 
 from orchestrator.errors import SspError, UserError
 from orchestrator.ssp import Limits, SspArchive
-from orchestrator.sspwrite import ssd_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT = 120  # s: every command here ends in seconds, or it hangs
@@ -38,14 +36,7 @@ def fmus(tmp_path_factory):
 
 @pytest.fixture
 def folder(tmp_path, fmus):
-    comps = [
-        Comp("p", "resources/Probe.fmu", [("y", "output", "Real", "m")]),
-        Comp("g", "resources/ToyGain.fmu", [("u", "input", "Real", "m"), ("y", "output", "Real", "m")]),
-    ]
-    ssd = ssd_xml(
-        "IoLimits", comps, [Conn("p", "y", "g", "u")], stop_time=0.01, step_size=1e-3, units=kit.UNITS
-    )
-    return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd})
+    return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": kit.probe_gain_ssd("IoLimits")})
 
 
 @pytest.fixture
@@ -285,7 +276,6 @@ def _fills_up_after(monkeypatch, cls, name: str, calls: int, where: Path, partia
 
 
 def test_a_full_disk_leaves_no_truncated_container_at_out(monkeypatch, tmp_path, ssp):
-    pytest.importorskip("fmu_manipulation_toolbox")
     from orchestrator.container import build_container
 
     where = tmp_path / "out"

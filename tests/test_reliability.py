@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 from conftest import SSP_DIR
+from fixtures import sspkit as kit
+from test_hostile_inputs import _ssd
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -156,13 +158,18 @@ def test_a_raising_plain_pythonfmu_controller_is_a_failed_simulation(failing, tm
     _assert_clean(tmp_path / "tmp")
 
 
-def test_sigterm_while_a_user_do_step_blocks_stops_the_run_within_the_grace(failing, tmp_path):
-    from orchestrator.interrupts import GRACE_S
-
+def _start_blocking(failing: Path, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """A 2 s run whose controller blocks in do_step from t = 1.4 s, and its --out folder."""
     out = tmp_path / "out"
     args = ["run", failing, "--variant", "Failing", "--scenario", "const_20", "--stop-time", "2"]
     args += ["--set", "controller.fail_mode=3", "--set", "controller.fail_at=1.4", "--out", out]
-    proc = _start(args, tmp_path / "tmp")
+    return _start(args, tmp_path / "tmp"), out
+
+
+def test_sigterm_while_a_user_do_step_blocks_stops_the_run_within_the_grace(failing, tmp_path):
+    from orchestrator.interrupts import GRACE_S
+
+    proc, out = _start_blocking(failing, tmp_path)
     # the progress line of step 1400, then the FMU's do_step at t=1.4 s blocks: a second later
     err = _signal_at(proc, "70 %", signal.SIGTERM, delay=1.0)
     start = time.monotonic()
@@ -239,10 +246,7 @@ def test_sigint_while_the_kernels_compile_is_not_swallowed(ssp, tmp_path):
 
 
 def test_a_second_signal_stops_at_once_and_says_so(failing, tmp_path):
-    out = tmp_path / "out"
-    args = ["run", failing, "--variant", "Failing", "--scenario", "const_20", "--stop-time", "2"]
-    args += ["--set", "controller.fail_mode=3", "--set", "controller.fail_at=1.4", "--out", out]
-    proc = _start(args, tmp_path / "tmp")
+    proc, out = _start_blocking(failing, tmp_path)
     err = _signal_at(proc, "70 %", signal.SIGINT, delay=1.0, again=0.5)
     code, _, err = _finish(proc, err, timeout=120)
     assert code == 130 and "second interrupt: stopping at once" in err, err
@@ -288,6 +292,20 @@ def test_convergence_steps_that_cannot_end_well_are_bad_input(ssp, tmp_path, opt
 
 
 # -- rows 17-18: run holds FMUs to what validate checks --------------------------------------------------
+@pytest.fixture(scope="module")
+def fixture_fmus(tmp_path_factory) -> dict[str, Path]:
+    return kit.build_all(tmp_path_factory.mktemp("fixture_fmus"))
+
+
+def _system(tmp_path: Path, fmus: dict[str, Path], edit=None, ssd: bytes | None = None) -> tuple[Path, Path]:
+    """The probe -> gain system, its ToyGain's model description changed by ``edit``: the
+    folder and that ToyGain.fmu."""
+    if edit is not None:
+        fmus = dict(fmus, ToyGain=_edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", edit))
+    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd or _ssd()})
+    return folder, fmus["ToyGain"]
+
+
 def _edited_fmu(source: Path, dest: Path, edit) -> Path:
     with zipfile.ZipFile(source) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
         for info in zin.infolist():
@@ -319,26 +337,17 @@ LIES = {
 
 
 @pytest.mark.parametrize("lie", list(LIES))
-def test_a_lying_model_description_is_refused_by_run_as_by_validate(tmp_path, lie):
-    from fixtures import sspkit as kit
-    from test_hostile_inputs import _ssd
-
+def test_a_lying_model_description_is_refused_by_run_as_by_validate(tmp_path, fixture_fmus, lie):
     edit, message = LIES[lie]
-    fmus = kit.build_all(tmp_path / "fmus")
-    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", edit)
-    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
-    for command in (["validate", folder], ["validate", fmus["ToyGain"]], ["run", folder]):
+    folder, toygain = _system(tmp_path, fixture_fmus, edit)
+    for command in (["validate", folder], ["validate", toygain], ["run", folder]):
         code, _, err = _cli(command, tmp_path / "tmp")
         assert code == 2, (command, err)
         assert message in err and "ToyGain.fmu" in err, (command, err)
     _assert_clean(tmp_path / "tmp")
 
 
-def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path):
-    from fixtures import sspkit as kit
-    from test_hostile_inputs import _ssd
-
-    fmus = kit.build_all(tmp_path / "fmus")
+def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path, fixture_fmus):
     ssd = (
         _ssd()
         .decode()
@@ -347,7 +356,7 @@ def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path):
         )
     )
     assert 'name="m">\n      <ssc:BaseUnit s="1"' in ssd
-    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd.encode()})
+    folder, _ = _system(tmp_path, fixture_fmus, ssd=ssd.encode())
     for command in ("validate", "run"):
         code, _, err = _cli([command, folder], tmp_path / "tmp")
         assert code == 2, err
@@ -372,13 +381,10 @@ print(counts)
 
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
-def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path):
+def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path, fixture_fmus):
     """Without sharing, every run maps its FMUs' binaries anew (pythonfmu's are never unloaded);
     a sweep's workers share one extraction per FMU, so their mappings stop growing."""
-    from fixtures import sspkit as kit
-    from test_hostile_inputs import _ssd
-
-    folder = kit.make_ssp(tmp_path / "sys", kit.build_all(tmp_path / "fmus"), {"SystemStructure": _ssd()})
+    folder, _ = _system(tmp_path, fixture_fmus)
     counts = {}
     for mode in ("shared", "apart"):
         proc = subprocess.run(
@@ -500,32 +506,21 @@ ALLOWED = {
 
 
 @pytest.mark.parametrize("case", list(ALLOWED))
-def test_what_fmi_allows_still_runs(tmp_path, case):
-    from fixtures import sspkit as kit
-    from test_hostile_inputs import _ssd
-
-    fmus = kit.build_all(tmp_path / "fmus")
-    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", ALLOWED[case])
-    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
+def test_what_fmi_allows_still_runs(tmp_path, fixture_fmus, case):
+    folder, _ = _system(tmp_path, fixture_fmus, ALLOWED[case])
     for command in (["validate", folder], ["run", folder]):
         code, _, err = _cli(command, tmp_path / "tmp")
         assert code == 0, (command, err)
     _assert_clean(tmp_path / "tmp")
 
 
-def test_validate_lists_every_problem_of_every_fmu_in_an_ssp(tmp_path):
-    from fixtures import sspkit as kit
-    from test_hostile_inputs import _ssd
-
-    fmus = kit.build_all(tmp_path / "fmus")
-
+def test_validate_lists_every_problem_of_every_fmu_in_an_ssp(tmp_path, fixture_fmus):
     def both(md: str) -> str:
         return LIES["an output with an input's valueReference"][0](
             LIES["an output not in ModelStructure"][0](md)
         )
 
-    fmus["ToyGain"] = _edited_fmu(fmus["ToyGain"], tmp_path / "ToyGain.fmu", both)
-    folder = kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
+    folder, _ = _system(tmp_path, fixture_fmus, both)
     code, stdout, err = _cli(["validate", folder, "--json"], tmp_path / "tmp")
     assert code == 2, err
     errors = json.loads(stdout)["results"][0]["errors"]

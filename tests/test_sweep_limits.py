@@ -16,13 +16,11 @@ from pathlib import Path
 
 import pytest
 from fixtures import sspkit as kit
-from fixtures.sspkit import Comp, Conn
 
 from orchestrator import sweep as sw
 from orchestrator.cli import main
 from orchestrator.errors import UserError
 from orchestrator.files import MAX_TEXT_BYTES
-from orchestrator.sspwrite import ssd_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT = 60  # s: the longest any child may take (no hang)
@@ -35,14 +33,7 @@ def fmus(tmp_path_factory):
 
 @pytest.fixture
 def folder(tmp_path, fmus):
-    comps = [
-        Comp("p", "resources/Probe.fmu", [("y", "output", "Real", "m")]),
-        Comp("g", "resources/ToyGain.fmu", [("u", "input", "Real", "m"), ("y", "output", "Real", "m")]),
-    ]
-    ssd = ssd_xml(
-        "Limits", comps, [Conn("p", "y", "g", "u")], step_size=1e-3, units=kit.UNITS, stop_time=0.01
-    )
-    return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": ssd})
+    return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": kit.probe_gain_ssd("Limits")})
 
 
 @pytest.fixture
