@@ -104,9 +104,9 @@ def _timed(unit, totals: dict) -> None:
 def worker(ssp: str, per_unit: bool = False) -> None:
     """Run the DMPC variant on const_20 and print the marginal wall time per macro step (JSON);
     ``per_unit``: also each unit's push, step and pull per macro step (the timers add to both)."""
-    from orchestrator import metrics as met
-    from orchestrator.observer import Observer
-    from orchestrator.runs import prepared
+    from orchestrator.core.observer import Observer
+    from orchestrator.study import metrics as met
+    from orchestrator.study.scenario_run import prepared
 
     stamps, totals = {}, {}
 

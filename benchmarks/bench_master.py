@@ -31,7 +31,7 @@ ROUNDS = 5
 
 def _system(folder: Path, n: int) -> Path:
     from fmus.build import FmuSpec, build_fmu
-    from orchestrator.sspwrite import Comp, Conn, ssd_xml
+    from orchestrator.core.ssp.write import Comp, Conn, ssd_xml
 
     res = folder / "resources"
     res.mkdir(parents=True)
@@ -61,8 +61,8 @@ def _floor(ex, t: float, h: float) -> None:
 
 
 def main() -> None:
-    from orchestrator.execution import Execution
-    from orchestrator.ssp import read_system
+    from orchestrator.core.execution import Execution
+    from orchestrator.core.ssp.read import read_system
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = _system(Path(tmp) / "ring", N_FMUS)

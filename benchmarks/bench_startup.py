@@ -33,7 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DRIVER = """
 import os, sys, time
 sys.path.insert(0, os.getcwd())
-from orchestrator import algorithm, cli
+from orchestrator import cli
+from orchestrator.core import algorithm
 step = algorithm.GaussSeidel.macro_step
 def first(self, *args):
     step(self, *args)

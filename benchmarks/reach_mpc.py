@@ -8,7 +8,7 @@ a table at once, and on another road seed?
 one QP; ``distributed`` is the DMPC itself (four corner QPs, at most ``coord_iterations`` Jacobi
 exchanges). A lower cost is not a better metric: the truncated coordination is a different
 controller, and on some metrics a better one, so the two are searched alike and reported side by
-side. Searched, as real co-simulations (``orchestrator.sweep`` on Dask, EMC on), in a unit cube
+side. Searched, as real co-simulations (``orchestrator.core.sweep`` on Dask, EMC on), in a unit cube
 mapped to:
 
 - the seven scales ``ref_*`` (the weights: a smaller scale is a larger weight), log-uniform over
@@ -344,7 +344,7 @@ def plot_reach(reports: list[dict], path: Path, tuned: dict | None = None) -> No
     """Per table, one panel per metric: its reduction (x) against the worst margin of the other
     five (y) over every point each report evaluated, each report's front joined; the target at
     (target, 0); the tuned DMPC (``tuned``: its reductions per scenario) as a square."""
-    from orchestrator.plots import figure
+    from orchestrator.study.plots import figure
 
     fig = figure(figsize=(3.6 * len(KEYS), 3.6 * len(TARGETS)))
     axes = fig.subplots(len(TARGETS), len(KEYS), squeeze=False)

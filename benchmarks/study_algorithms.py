@@ -31,9 +31,9 @@ KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
 def run_case(job: tuple[str | None, str, str]) -> dict:
     """One variant × scenario: the reference with and without EMC, then each algorithm with
     each mode (EMC on) and with the SSP's mode (EMC off)."""
-    from orchestrator.algorithm import ALGORITHMS
-    from orchestrator.convergence import reference_run, relative_errors, worst_corner
-    from orchestrator.runs import run
+    from orchestrator.core.algorithm import ALGORITHMS
+    from orchestrator.study.convergence import reference_run, relative_errors, worst_corner
+    from orchestrator.study.scenario_run import run
 
     ssp, variant, scenario = job
     case = dict(variant=variant, scenario=scenario)
@@ -74,7 +74,7 @@ def tables(cases: list[dict]) -> str:
     """docs/model.md's table: per case and algorithm, the SSP's coupling against the reference
     (worst |relative error| over the six metrics pooled and per corner, RE and body acceleration,
     the EMC effect RE_on/RE_off relative to the reference's), and RE with the earlier coupling."""
-    from orchestrator.algorithm import ALGORITHMS
+    from orchestrator.core.algorithm import ALGORITHMS
 
     lines = [
         "| scenario | variant | algorithm | worst pooled | worst corner | RE | body acc. | EMC effect "
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         jobs = [(args.ssp, v, s) for v, s in CASES]
         with ProcessPoolExecutor(args.workers) as pool:
             cases = list(pool.map(run_case, jobs))
-        from orchestrator.jsonio import write_json
+        from orchestrator.core.jsonio import write_json
 
         write_json(out / "algorithms.json", cases)
     text = tables(cases)

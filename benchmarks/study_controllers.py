@@ -32,8 +32,8 @@ from fmus.models.dmpc import DmpcParams, vehicle_controller
 from fmus.models.pid import PidController
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import PAPER_SCENARIOS
-from orchestrator.findings import PAPER_MIN_REDUCTION
-from orchestrator.report import PAPER_TABLE_1, PAPER_TABLE_2
+from orchestrator.study.paper.findings import PAPER_MIN_REDUCTION
+from orchestrator.study.paper.tables import PAPER_TABLE_1, PAPER_TABLE_2
 
 __all__ = ["KEYS", "TARGETS", "main", "reductions", "run_table"]
 
@@ -47,7 +47,7 @@ LABELS = {
     "re_rms": "Relative eccentricity (mm)",
 }
 SCALE = {"sd_rms": 100.0, "re_rms": 1000.0}  # to the paper's units
-# Minimum reductions against passive (%): the paper's DMPC reductions (orchestrator.findings);
+# Minimum reductions against passive (%): the paper's DMPC reductions (orchestrator.study.paper.findings);
 # TDL: no worse than +10 %.
 TARGETS = {
     scen: {k: -10.0 if k == "tdl_rms" else targets[k] for k in KEYS}

@@ -47,7 +47,7 @@ def default_value(name: str) -> float:
 def run_one(job: tuple[str, str, str, tuple[tuple[str, float], ...]]) -> tuple[tuple, dict]:
     """One co-simulation run: ``(ssp, variant, scenario, ((controller parameter, value), ...))``
     → metrics."""
-    from orchestrator.runs import run
+    from orchestrator.study.scenario_run import run
 
     ssp, variant, scenario, settings = job
     overrides = [f"controller.{k}={v!r}" for k, v in settings]

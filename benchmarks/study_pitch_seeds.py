@@ -43,7 +43,7 @@ def band_rms(x: np.ndarray, dt: float, edges) -> np.ndarray:
 
 
 def _pitch(ssp, variant: str, seed: int) -> tuple[np.ndarray, float]:
-    from orchestrator.runs import run
+    from orchestrator.study.scenario_run import run
 
     res = run(
         ssp,
@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(rows: dict, path: Path) -> None:
-    from orchestrator.plots import figure
+    from orchestrator.study.plots import figure
 
     fig = figure(figsize=(12.0, 4.0))
     axes = fig.subplots(1, len(rows), sharey=True)

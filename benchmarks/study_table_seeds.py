@@ -58,7 +58,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 def _run(args: tuple[str | None, str, str, int]) -> tuple[str, dict]:
-    from orchestrator.runs import run
+    from orchestrator.study.scenario_run import run
 
     ssp, variant, scenario, seed = args
     r = run(ssp, variant=variant, scenario=scenario, overrides=[f"vehicle.road_seed={seed}"])
@@ -66,9 +66,9 @@ def _run(args: tuple[str | None, str, str, int]) -> tuple[str, dict]:
 
 
 def seed_tables(ssp: str | None, seeds, workers: int = 2, log=None) -> dict[int, dict[str, list[dict]]]:
-    """Per seed, the rows of Tables 1 and 2 (:func:`orchestrator.report.controller_table`), by
+    """Per seed, the rows of Tables 1 and 2 (:func:`orchestrator.study.paper.tables.controller_table`), by
     scenario. A failed run raises."""
-    from orchestrator.report import CONTROLLERS, TABLE_SCENARIOS_NAMES, controller_table
+    from orchestrator.study.paper.tables import CONTROLLERS, TABLE_SCENARIOS_NAMES, controller_table
 
     jobs = [(ssp, v, s, seed) for seed in seeds for s in TABLE_SCENARIOS_NAMES for v, _ in CONTROLLERS]
     out: dict[int, dict] = {}

@@ -5,8 +5,8 @@ centralised MPC's trade-off where targets conflict.
 ``python -m benchmarks.tune_dmpc [SSP] [--out DIR] [--samples N] [--rounds N] [--workers N]
 [--scheduler ADDRESS]``
 
-Every evaluation is a real co-simulation (``orchestrator.runs.run`` through
-``orchestrator.sweep.sweep`` on Dask: a local cluster of ``--workers`` processes, or the cluster
+Every evaluation is a real co-simulation (``orchestrator.study.scenario_run.run`` through
+``orchestrator.core.sweep.sweep`` on Dask: a local cluster of ``--workers`` processes, or the cluster
 at ``--scheduler``), on ``const_20`` (Table 2) and ``accel_0_5`` (Table 1), EMC on. Stages, each
 one sweep whose spec and ``sweep.csv`` are kept in ``--out``:
 
@@ -116,7 +116,7 @@ class Tuner:
         """Every point of ``design`` in each of ``scenarios`` on road ``seed`` (None: the design
         sets it) → per point ``{scenario: metrics}``; a failed run raises, or with
         ``failures="skip"`` leaves its scenario out of the point's dict (its error is printed)."""
-        from orchestrator.sweep import read_spec, sweep
+        from orchestrator.core.sweep import read_spec, sweep
 
         folder = self.out / name
         folder.mkdir(parents=True, exist_ok=True)

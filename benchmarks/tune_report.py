@@ -88,7 +88,7 @@ def plot_pareto(report: dict, tuned: dict, path: Path, misses) -> None:
     """The centralised MPC's reductions on the two most-missed metrics (per scenario), every
     design point, the non-dominated ones joined, the tuned DMPC (``tuned``: its reductions per
     scenario) and the paper's target."""
-    from orchestrator.plots import figure
+    from orchestrator.study.plots import figure
 
     from .tune_dmpc import pareto_mask
 

@@ -3,14 +3,14 @@
 The small public API; see each module for details (docs/model.md, "The orchestrator" for semantics).
 """
 
-from .errors import SimulationError, SspError, UserError
-from .execution import Execution
-from .manipulator import HoldInputs, NoEmc, SetValues
-from .metrics import compute_metrics, percent_change
-from .observer import Observer, read_recording, write_csv, write_parquet
-from .runs import RunResult, run
-from .scenarios import list_scenarios
-from .ssp import SspArchive, read_system, validate_ssp, variants
+from orchestrator.core.errors import SimulationError, SspError, UserError
+from orchestrator.core.execution import Execution
+from orchestrator.core.manipulator import HoldInputs, NoEmc, SetValues
+from orchestrator.core.observer import Observer, read_recording, write_csv, write_parquet
+from orchestrator.core.ssp.read import SspArchive, read_system, validate_ssp, variants
+from orchestrator.study.metrics import compute_metrics, percent_change
+from orchestrator.study.scenario_run import RunResult, run
+from orchestrator.study.scenarios import list_scenarios
 
 __all__ = [
     "Execution",

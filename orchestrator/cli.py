@@ -18,9 +18,9 @@ import signal
 import sys
 from collections.abc import Callable
 
-from . import interrupts
-from .algorithm import ALGORITHMS
-from .errors import SimulationError, UserError, one_line
+from orchestrator.core import interrupts
+from orchestrator.core.algorithm import ALGORITHMS
+from orchestrator.core.errors import SimulationError, UserError, one_line
 
 __all__ = ["main", "build_parser"]
 
@@ -264,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="parameter sweep on Dask",
         description="Run the Cartesian product of a SPEC's [grid] (TOML or JSON; see "
-        "orchestrator/sweep.py) on Dask and write one row of metrics per point.",
+        "orchestrator/core/sweep.py) on Dask and write one row of metrics per point.",
     )
     p.add_argument("spec", metavar="SPEC", help="sweep spec (.toml or .json)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler (default: local)")
@@ -295,7 +295,7 @@ def _emit(obj: dict) -> None:
     """``obj`` as one JSON line on stdout. If stdout cannot be written, :class:`_StdoutError`
     (``main`` ends the command with exit code 1); while an error is being reported (``main``'s
     except branches), that is said on stderr instead, and the error's exit code stands."""
-    from .jsonio import dumps
+    from orchestrator.core.jsonio import dumps
 
     reporting = sys.exc_info()[1] is not None
     text = dumps(obj) + "\n"
@@ -359,10 +359,10 @@ class _Stdout:
 
 def _check_io(tmpdir: bool = True) -> None:
     """Before a command runs (called once by ``main``): the temporary folder FMUs are extracted
-    to (:func:`orchestrator.files.check_tmpdir`), and the process's stdout wrapped in
+    to (:func:`orchestrator.core.files.check_tmpdir`), and the process's stdout wrapped in
     :class:`_Stdout`. A stdout closed at start (``>&-``) gets /dev/null on fd 1 too, so that no
     file the command opens becomes fd 1 (where an FMU's native prints would land)."""
-    from .files import check_tmpdir
+    from orchestrator.core.files import check_tmpdir
 
     if sys.stdout is None:
         try:
@@ -409,11 +409,11 @@ def _signals(args) -> list[str] | None:
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
-    from .errors import RunInterrupted
-    from .outputs import out_dir, save_json, write_run
-    from .progress import Progress
-    from .runs import run
-    from .tables import metric_lines, window_line
+    from orchestrator.core.errors import RunInterrupted
+    from orchestrator.core.progress import Progress
+    from orchestrator.study.console import metric_lines, window_line
+    from orchestrator.study.outputs import out_dir, save_json, write_run
+    from orchestrator.study.scenario_run import run
 
     out = out_dir(args.out) if args.out else None
     signals = _signals(args)
@@ -471,9 +471,9 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .compare import compare
-    from .progress import Progress
-    from .tables import compare_lines
+    from orchestrator.core.progress import Progress
+    from orchestrator.study.compare import compare
+    from orchestrator.study.console import compare_lines
 
     variants = [v.strip() for v in args.variants.split(",") if v.strip()] if args.variants else None
     with contextlib.redirect_stdout(sys.stderr):
@@ -512,10 +512,10 @@ def _names(text: str, allowed, option: str) -> tuple[str, ...]:
 
 
 def cmd_convergence(args) -> int:
-    from .convergence import REFERENCE_STEP, convergence
-    from .outputs import out_dir, write_convergence
-    from .progress import Progress
-    from .tables import convergence_lines
+    from orchestrator.core.progress import Progress
+    from orchestrator.study.console import convergence_lines
+    from orchestrator.study.convergence import REFERENCE_STEP, convergence
+    from orchestrator.study.outputs import out_dir, write_convergence
 
     out = out_dir(args.out) if args.out else None
     steps = None
@@ -564,8 +564,8 @@ def cmd_convergence(args) -> int:
 
 
 def cmd_paper(args) -> int:
-    from .outputs import out_dir
-    from .study import paper_study
+    from orchestrator.study.outputs import out_dir
+    from orchestrator.study.paper.jobs import paper_study
 
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be at least 1")
@@ -588,9 +588,9 @@ def cmd_paper(args) -> int:
 def cmd_sweep(args) -> int:
     import pandas as pd
 
-    from .metrics import METRIC_UNITS
-    from .outputs import out_dir, save_json
-    from .sweep import count_runs, local_workers, read_spec, sweep
+    from orchestrator.core.sweep import count_runs, local_workers, read_spec, sweep
+    from orchestrator.study.metrics import METRIC_UNITS
+    from orchestrator.study.outputs import out_dir, save_json
 
     spec = read_spec(args.spec)  # at most MAX_RUNS runs
     workers = args.workers
@@ -643,7 +643,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from .export import export
+    from orchestrator.core.export import export
 
     with contextlib.redirect_stdout(sys.stderr):
         summary = export(
@@ -665,7 +665,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validate import validate
+    from orchestrator.core.validate import validate
 
     reports = [validate(path, strict=args.strict) for path in args.paths]
     bad = [r for r in reports if not r.ok]
@@ -686,7 +686,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_container(args) -> int:
-    from .container import build_container
+    from orchestrator.core.container import build_container
 
     info = build_container(
         args.ssp,
@@ -709,8 +709,8 @@ def cmd_container(args) -> int:
 
 
 def cmd_scenarios(args) -> int:
-    from .scenarios import describe_scenarios
-    from .tables import scenario_lines
+    from orchestrator.study.console import scenario_lines
+    from orchestrator.study.scenarios import describe_scenarios
 
     rows = describe_scenarios(args.ssp)
     if args.json:
@@ -721,8 +721,8 @@ def cmd_scenarios(args) -> int:
 
 
 def cmd_uef(args) -> int:
-    from . import characteristic
-    from .outputs import out_dir
+    from orchestrator.study import characteristic
+    from orchestrator.study.outputs import out_dir
 
     out = out_dir(args.out)
     try:
@@ -766,11 +766,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         _check_io()  # io limits (tests/test_io_limits.py): TMPDIR usable, stdout failures caught
         if getattr(args, "plots", False):  # the commands' set_defaults say what they do
-            from .plots import matplotlib_config_dir
+            from orchestrator.study.plots import matplotlib_config_dir
 
             matplotlib_config_dir()  # before any worker process starts: they inherit it
         if getattr(args, "ssp", "") is None:
-            from .runs import default_ssp
+            from orchestrator.study.scenario_run import default_ssp
 
             args.ssp = str(default_ssp())
         # Commands that step FMUs in this process stop at the master's safe points; the others
@@ -817,7 +817,7 @@ def _late(signum, frame):
 
 def entry() -> None:
     """The console script: :func:`main` and its exit code. Ctrl-C and SIGTERM are handled alike
-    (:mod:`orchestrator.interrupts`): instances freed, what was recorded written, exit code 130."""
+    (:mod:`orchestrator.core.interrupts`): instances freed, what was recorded written, exit code 130."""
     for s in interrupts.SIGNALS:
         signal.signal(s, _late)
     faulthandler.enable()  # a crash in native code says so on stderr, with the Python stack

@@ -29,7 +29,7 @@ def ssp() -> Path:
     return path
 
 
-_FMU_FILES: dict = {}  # (FMU path, extraction folder) -> orchestrator.slave.FmuFile, shared
+_FMU_FILES: dict = {}  # (FMU path, extraction folder) -> orchestrator.core.slave.FmuFile, shared
 _OWN_FILES: list = []  # every FmuFile extracted to its own temporary folder: removed at exit
 
 
@@ -40,14 +40,14 @@ def _remove_extractions() -> None:
 
 
 class FmuRunner:
-    """One instance of an FMU in this process: the orchestrator's own :class:`~orchestrator.slave.Slave`
+    """One instance of an FMU in this process: the orchestrator's own :class:`~orchestrator.core.slave.Slave`
     with a test's shorthand (keyword parameters, names instead of value references).
 
     Instances given the same ``unzipdir`` share one extraction; ``fmu`` is fmpy's ``FMU2Slave``
     for raw FMI calls."""
 
     def __init__(self, path: Path, instance_name: str = "inst", unzipdir: Path | None = None):
-        from orchestrator.slave import FmuFile, Slave
+        from orchestrator.core.slave import FmuFile, Slave
 
         key = (str(path), str(unzipdir))
         if unzipdir is None or key not in _FMU_FILES:

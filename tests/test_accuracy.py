@@ -15,10 +15,10 @@ import pandas as pd
 import pytest
 from test_tools import run_tool
 
-from orchestrator import metrics as met
-from orchestrator.algorithm import ALGORITHMS
-from orchestrator.convergence import reference_run, relative_errors, worst_corner
-from orchestrator.runs import run
+from orchestrator.core.algorithm import ALGORITHMS
+from orchestrator.study import metrics as met
+from orchestrator.study.convergence import reference_run, relative_errors, worst_corner
+from orchestrator.study.scenario_run import run
 
 pytestmark = pytest.mark.slow
 
@@ -115,7 +115,7 @@ def _metrics(rows: np.ndarray, names: list[str], reference: dict) -> dict:
 
 @pytest.fixture(scope="module")
 def exported(ssp, tmp_path_factory):
-    from orchestrator.export import export
+    from orchestrator.core.export import export
 
     return export(ssp, tmp_path_factory.mktemp("exported") / "accel.ssp", **CASE)["out"]
 
@@ -150,7 +150,7 @@ def test_fmpy_simulate_ssp_on_an_exported_archive_within_one_percent(exported, r
 def test_the_container_fmu_in_fmpy_within_one_percent(ssp, reference, tmp_path):
     from fmpy import simulate_fmu
 
-    from orchestrator.container import build_container
+    from orchestrator.core.container import build_container
 
     info = build_container(ssp, out=tmp_path / "Accel.fmu", **CASE)
     stop = float(reference[True]["recording"].index[-1])

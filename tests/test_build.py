@@ -80,7 +80,7 @@ def test_two_instances_are_independent_and_repeat_instantiation_works(toy_fmu, t
 
 
 def test_refused_input_names_the_variable_and_fails_the_step(toy_fmu):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     run = FmuRunner(toy_fmu, "nan").init()
     try:
@@ -95,7 +95,7 @@ def test_refused_input_names_the_variable_and_fails_the_step(toy_fmu):
 
 
 def test_invalid_parameter_fails_the_first_step(toy_fmu):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     run = FmuRunner(toy_fmu, "neg").init(tau=-1.0)
     try:

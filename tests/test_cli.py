@@ -9,8 +9,8 @@ from fixtures import sspkit as kit
 from fixtures.sspkit import Binding, Comp, Conn
 
 from orchestrator.cli import main
-from orchestrator.observer import read_recording
-from orchestrator.sspwrite import ssd_xml, ssv_xml
+from orchestrator.core.observer import read_recording
+from orchestrator.core.ssp.write import ssd_xml, ssv_xml
 
 H = 1e-3
 
@@ -122,7 +122,7 @@ def test_user_errors_exit_2_with_one_named_line(capsys, ssp, argv, message):
 
 
 def test_missing_default_ssp_is_a_user_error(capsys, tmp_path, monkeypatch):
-    from orchestrator import runs
+    from orchestrator.study import scenario_run as runs
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv(runs.SSP_ENV, raising=False)
@@ -134,7 +134,7 @@ def test_missing_default_ssp_is_a_user_error(capsys, tmp_path, monkeypatch):
 def test_the_default_ssp_is_found_from_any_folder_or_named_by_the_environment(
     capsys, ssp, tmp_path, monkeypatch
 ):
-    from orchestrator import runs
+    from orchestrator.study import scenario_run as runs
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv(runs.SSP_ENV, raising=False)

@@ -18,7 +18,7 @@ import pytest
 from fixtures import sspkit as kit
 from fixtures.sspkit import Comp, Conn
 
-from orchestrator.sspwrite import ssd_xml
+from orchestrator.core.ssp.write import ssd_xml
 
 pytestmark = pytest.mark.slow
 

@@ -1,4 +1,4 @@
-"""The whole system as one FMU (orchestrator/container.py, `iwm-cosim container`, `make container`):
+"""The whole system as one FMU (orchestrator/core/container.py, `iwm-cosim container`, `make container`):
 a valid FMU that fmpy runs, equal to the orchestrator's Jacobi master, with the bindings applied."""
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ from lxml import etree
 
 from orchestrator import run
 from orchestrator.cli import main
-from orchestrator.container import build_container
-from orchestrator.errors import UserError
-from orchestrator.ssp import read_system
-from orchestrator.sspwrite import ssd_xml
+from orchestrator.core.container import build_container
+from orchestrator.core.errors import UserError
+from orchestrator.core.ssp.read import read_system
+from orchestrator.core.ssp.write import ssd_xml
 
 STOP = 1.0  # s simulated of const_20 (the default scenario)
 PERTURBED = "controller.q_re=2000"  # the README's --set example: the DMPC's eccentricity weight

@@ -16,10 +16,10 @@ from fmus.models.motor import MotorGeometry
 from fmus.models.uef import UefModel
 from fmus.models.vehicle import LinearUef
 from fmus.models.vertical import CORNERS
-from orchestrator import algorithm as algo
-from orchestrator.coupling import coupling_warnings
-from orchestrator.pack import pack
-from orchestrator.runs import prepared, run
+from orchestrator.core import algorithm as algo
+from orchestrator.core.pack import pack
+from orchestrator.study.coupling import coupling_warnings
+from orchestrator.study.scenario_run import prepared, run
 
 GAP = MotorGeometry().air_gap
 
@@ -206,7 +206,7 @@ def test_the_projects_ssp_warns_of_nothing_in_any_algorithm(archive, algorithm):
 
 
 def test_mode_0_under_jacobi_is_named_with_the_fix(archive, caplog):
-    with caplog.at_level(logging.WARNING, logger="orchestrator.coupling"):
+    with caplog.at_level(logging.WARNING, logger="orchestrator.study.coupling"):
         found = _warnings(archive, algorithm="jacobi", overrides=["vehicle.uef_linearisation=0"])
     assert len(found) == 1 and "uef_linearisation = 0 with algorithm 'jacobi'" in found[0]
     assert "set vehicle.uef_linearisation = 1" in found[0]

@@ -9,7 +9,7 @@ import pytest
 from conftest import SSP_DIR, built_fmu
 from fmpy import read_model_description
 
-from orchestrator.ssp import read_system
+from orchestrator.core.ssp.read import read_system
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = (ROOT / "docs" / "design.md").read_text()

@@ -134,7 +134,7 @@ def test_initial_outputs_follow_the_parameters(fmu, unzipdir):
 
 
 def test_invalid_parameter_is_reported_and_discards_the_step(fmu, unzipdir):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(v_dc=-1.0)
     try:

@@ -45,7 +45,7 @@ STOP, STEP = 1.0, 1e-3  # s
 ROWS = round(STOP / STEP)
 # the perturbed case of tests/test_tools.py, so that an engine that dropped a binding would show
 VARIANT, SCENARIO, OVERRIDES = "SystemStructure", "const_10", ["vehicle.m_c=900"]
-PARAMETER_SET = "export"  # what Ecos must be told to apply (orchestrator.export.PARAMETER_SET)
+PARAMETER_SET = "export"  # what Ecos must be told to apply (orchestrator.core.export.PARAMETER_SET)
 # the versions the hosts' declarations were checked against (the hosts print them on stderr)
 LIBCOSIMC_VERSION = "libcosimc 0.11.2 (libcosim 0.11.2)"
 ECOS_VERSION = "libecosc 0.7.2"
@@ -98,8 +98,8 @@ def hosts(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def archive(tmp_path_factory) -> Path:
     """The exported archive, once: every value in component-level parameter sets named "export"."""
-    from orchestrator.export import PARAMETER_SET as exported_set
-    from orchestrator.export import export
+    from orchestrator.core.export import PARAMETER_SET as exported_set
+    from orchestrator.core.export import export
 
     assert exported_set == PARAMETER_SET
     ssp = SSP_DIR / "IwmEv.ssp"

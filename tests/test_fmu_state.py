@@ -10,7 +10,7 @@ import pytest
 from conftest import SSP_DIR, FmuRunner, built_fmu
 
 from fmus.slaves.base import dump_state, load_state
-from orchestrator.errors import SimulationError
+from orchestrator.core.errors import SimulationError
 
 H = 1e-3  # s
 N, M = 25, 40  # steps before the snapshot, steps replayed (8 DMPC/PID samples of 5 ms)
@@ -158,8 +158,8 @@ def test_a_state_of_another_fmu_or_corrupt_bytes_is_refused_naming_why(tmp_path)
 
 
 def test_the_coupled_dmpc_system_rolls_back_bit_for_bit_through_the_orchestrator():
-    from orchestrator.observer import Observer
-    from orchestrator.runs import prepared
+    from orchestrator.core.observer import Observer
+    from orchestrator.study.scenario_run import prepared
 
     stop = 0.06  # s; the snapshot at 0.02 s, 8 DMPC samples replayed
     with prepared(SSP_DIR / "IwmEv.ssp", variant="SystemStructure", stop_time=stop) as prep:

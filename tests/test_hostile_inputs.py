@@ -18,10 +18,10 @@ from fixtures.sspkit import Binding, Comp, Conn
 
 from orchestrator import run
 from orchestrator.cli import main
-from orchestrator.errors import SspError, UserError
-from orchestrator.slave import resource_location
-from orchestrator.ssp import read_system
-from orchestrator.sspwrite import ssd_xml
+from orchestrator.core.errors import SspError, UserError
+from orchestrator.core.slave import resource_location
+from orchestrator.core.ssp.read import read_system
+from orchestrator.core.ssp.write import ssd_xml
 
 ROOT = Path(__file__).resolve().parents[1]
 H = 1e-3
@@ -181,7 +181,7 @@ def test_a_connection_between_different_units_is_bad_input(capsys, tmp_path, fmu
 
 
 def test_units_with_other_names_but_the_same_definition_connect():
-    from orchestrator.execution import _same_unit
+    from orchestrator.core.execution import _same_unit
 
     units = dict(kit.UNITS, metre={"m": "1", "factor": "1"}, mm={"m": "1", "factor": "0.001"})
     assert _same_unit("m", "metre", units) and not _same_unit("m", "mm", units)
@@ -238,7 +238,7 @@ def test_integer_parameters_beyond_32_bits_are_bad_input(capsys, folder, value):
 
 
 def test_integer_values_beyond_32_bits_in_an_ssv_are_refused_by_the_schema(tmp_path, fmus):
-    from orchestrator.sspwrite import ssv_xml
+    from orchestrator.core.ssp.write import ssv_xml
 
     files = {"resources/p.ssv": ssv_xml("p", [("count", "Integer", 2**40, None)])}
     comps = [
@@ -252,7 +252,7 @@ def test_integer_values_beyond_32_bits_in_an_ssv_are_refused_by_the_schema(tmp_p
 
 
 def test_the_largest_32_bit_integer_is_passed_unchanged(folder):
-    from orchestrator.runs import prepared
+    from orchestrator.study.scenario_run import prepared
 
     with prepared(folder, overrides=["p.count=2147483647"], stop_time=0.001) as prep:
         prep.execution.initialize(0.001)
@@ -300,13 +300,13 @@ def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishe
 
 
 def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_path):
-    import orchestrator.runs
-    from orchestrator.sweep import points, read_spec, row, run_point
+    import orchestrator.study.scenario_run
+    from orchestrator.core.sweep import points, read_spec, row, run_point
 
     def boom(*args, **kwargs):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(orchestrator.runs, "run", boom)
+    monkeypatch.setattr(orchestrator.study.scenario_run, "run", boom)
     spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'))
     (point,) = points(spec)
     result = run_point(spec, point)
@@ -402,12 +402,12 @@ def test_sigterm_during_a_sweep_exits_130_and_keeps_the_finished_points(tmp_path
 def test_an_unusable_out_folder_is_bad_input_before_the_run(
     capsys, monkeypatch, tmp_path, folder, where, command
 ):
-    import orchestrator.runs
+    import orchestrator.study.scenario_run
 
     def no_run(*args, **kwargs):
         raise AssertionError("ran before checking --out")
 
-    monkeypatch.setattr(orchestrator.runs, "run", no_run)
+    monkeypatch.setattr(orchestrator.study.scenario_run, "run", no_run)
     (tmp_path / "f").write_text("a file")
     out = tmp_path / "f" if where == "file" else tmp_path / "f" / "sub"
     argv = {
@@ -424,7 +424,7 @@ def test_an_unusable_out_folder_is_bad_input_before_the_run(
 
 # -- interrupts: what was recorded is kept, and metrics.json never says "ok" for a partial write ------
 def test_an_interrupted_run_raises_with_the_partial_result(folder):
-    from orchestrator.errors import RunInterrupted
+    from orchestrator.core.errors import RunInterrupted
 
     def progress(k, n, t):
         if k == 5:
@@ -439,12 +439,12 @@ def test_an_interrupted_run_raises_with_the_partial_result(folder):
 
 
 def test_interrupted_while_writing_the_results_metrics_json_says_so(capsys, monkeypatch, tmp_path, folder):
-    import orchestrator.plots
+    import orchestrator.study.plots
 
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(orchestrator.plots, "plot_traces", interrupt)
+    monkeypatch.setattr(orchestrator.study.plots, "plot_traces", interrupt)
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.json").write_text('{"status": "ok"}')  # a previous run's
@@ -501,7 +501,7 @@ def test_an_isolated_run_returns_the_same_result_as_in_process(folder):
 
 
 def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(monkeypatch, tmp_path, folder):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     monkeypatch.setenv("TMPDIR", str(tmp_path))  # the killed child cannot remove its extraction folder
 
@@ -519,7 +519,7 @@ def test_an_isolated_run_reports_bad_input_failures_and_a_crashed_child(monkeypa
 def test_run_interrupted_pickles_with_its_result(folder):
     import pickle
 
-    from orchestrator.errors import RunInterrupted
+    from orchestrator.core.errors import RunInterrupted
 
     def progress(k, n, t):
         if k == 3:

@@ -21,8 +21,8 @@ from types import SimpleNamespace
 import pytest
 from fixtures import sspkit as kit
 
-from orchestrator.errors import SspError, UserError
-from orchestrator.ssp import Limits, SspArchive
+from orchestrator.core.errors import SspError, UserError
+from orchestrator.core.ssp.read import Limits, SspArchive
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT = 120  # s: every command here ends in seconds, or it hangs
@@ -122,7 +122,7 @@ def test_a_fifo_ssd_in_a_folder_ssp_is_refused_without_blocking(tmpdir_, folder,
 
 
 def test_a_fifo_fmu_is_refused_by_validate_and_inside_a_folder_ssp(tmp_path, folder):
-    from orchestrator.validate import validate
+    from orchestrator.core.validate import validate
 
     fmu = tmp_path / "x.fmu"
     os.mkfifo(fmu)
@@ -148,8 +148,8 @@ def test_an_archive_larger_than_its_limit_is_refused_before_it_is_opened(tmp_pat
 
 
 def test_pack_and_read_recording_refuse_a_fifo(tmp_path):
-    from orchestrator.observer import read_recording
-    from orchestrator.pack import pack
+    from orchestrator.core.observer import read_recording
+    from orchestrator.core.pack import pack
 
     sources = tmp_path / "sources"
     sources.mkdir()
@@ -276,7 +276,7 @@ def _fills_up_after(monkeypatch, cls, name: str, calls: int, where: Path, partia
 
 
 def test_a_full_disk_leaves_no_truncated_container_at_out(monkeypatch, tmp_path, ssp):
-    from orchestrator.container import build_container
+    from orchestrator.core.container import build_container
 
     where = tmp_path / "out"
     where.mkdir()
@@ -306,7 +306,7 @@ def test_a_full_disk_while_writing_a_run_leaves_no_partial_file_and_no_ok_metric
     import pandas as pd
     import pyarrow.parquet
 
-    from orchestrator.outputs import write_run
+    from orchestrator.study.outputs import write_run
 
     out = tmp_path / "out"
     out.mkdir()
@@ -341,7 +341,7 @@ def test_a_full_disk_while_writing_a_run_leaves_no_partial_file_and_no_ok_metric
 
 
 def test_an_atomic_write_that_fails_keeps_the_previous_file(monkeypatch, tmp_path):
-    from orchestrator.files import write_atomic
+    from orchestrator.core.files import write_atomic
 
     path = tmp_path / "report.md"
     path.write_text("previous")

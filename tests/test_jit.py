@@ -272,7 +272,8 @@ def test_fmus_require_the_compiler():
 FIRST_STEP_MODULES = textwrap.dedent(
     """
     import os, sys
-    from orchestrator import algorithm, runs
+    from orchestrator.core import algorithm
+    from orchestrator.study import scenario_run as runs
     seen = {}
     step = algorithm.GaussSeidel.macro_step
     def first(self, *args):

@@ -12,14 +12,14 @@ import pytest
 from fixtures import sspkit as kit
 from fixtures.sspkit import Binding, Comp, Conn
 
-from orchestrator import algorithm as algo
-from orchestrator.errors import SimulationError, UserError
-from orchestrator.execution import Execution
-from orchestrator.manipulator import HoldInputs, SetValues
-from orchestrator.observer import Observer, read_recording, write_csv, write_parquet
-from orchestrator.runs import run
-from orchestrator.ssp import read_system
-from orchestrator.sspwrite import ssd_xml, ssv_xml
+from orchestrator.core import algorithm as algo
+from orchestrator.core.errors import SimulationError, UserError
+from orchestrator.core.execution import Execution
+from orchestrator.core.manipulator import HoldInputs, SetValues
+from orchestrator.core.observer import Observer, read_recording, write_csv, write_parquet
+from orchestrator.core.ssp.read import read_system
+from orchestrator.core.ssp.write import ssd_xml, ssv_xml
+from orchestrator.study.scenario_run import run
 
 H = 1e-3
 
@@ -110,7 +110,7 @@ def test_bound_values_reach_the_fmus_with_ssp_precedence(tmp_path, fmus):
 
 
 def _binding():
-    from orchestrator.ssp import Parameter, ParameterBinding
+    from orchestrator.core.ssp.read import Parameter, ParameterBinding
 
     return ParameterBinding("extra.ssv", [Parameter("gain", "Real", -4.0)])
 
@@ -126,7 +126,7 @@ def test_unknown_parameter_names_the_ssv_and_the_name(tmp_path, fmus):
 def test_parameter_type_unit_and_causality_are_checked(tmp_path, fmus):
     ssd = ssd_xml("P", [Comp("p", "resources/Probe.fmu")], [], stop_time=0.01, step_size=H)
     folder = kit.make_ssp(tmp_path / "t", fmus, {"SystemStructure": ssd})
-    from orchestrator.ssp import Parameter, ParameterBinding
+    from orchestrator.core.ssp.read import Parameter, ParameterBinding
 
     with Execution(read_system(folder)) as ex:
         with pytest.raises(UserError, match=r"x\.ssv: p\.count: 2\.5 is not a valid Integer value"):

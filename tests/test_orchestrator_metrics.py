@@ -9,8 +9,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestrator.metrics import METRIC_KEYS, METRIC_UNITS, analysis_window, compute_metrics, percent_change
-from orchestrator.observer import read_recording, write_csv
+from orchestrator.core.observer import read_recording, write_csv
+from orchestrator.study.metrics import (
+    METRIC_KEYS,
+    METRIC_UNITS,
+    analysis_window,
+    compute_metrics,
+    percent_change,
+)
 
 T = np.round(np.arange(0, 2.0 + 1e-9, 1e-3), 12)
 CORNERS = ("fl", "fr", "rl", "rr")
@@ -97,7 +103,7 @@ def test_percent_change_against_a_baseline():
 def test_json_out_is_standard_json_whatever_the_numbers():
     import json
 
-    from orchestrator.jsonio import dumps
+    from orchestrator.core.jsonio import dumps
 
     obj = {"a": math.inf, "b": (np.float64(-math.inf), np.nan), 3: np.array([1.5, 2.0]), "p": Path("x/y")}
     text = dumps(obj)

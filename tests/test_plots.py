@@ -6,7 +6,7 @@ import matplotlib
 import numpy as np
 import pandas as pd
 
-from orchestrator.plots import plot_convergence, plot_traces
+from orchestrator.study.plots import plot_convergence, plot_traces
 
 
 def _recording() -> pd.DataFrame:

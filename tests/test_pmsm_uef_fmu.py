@@ -176,7 +176,7 @@ def test_integer_parameters_and_numerical_settings_apply(fmu, unzipdir):
     ],
 )
 def test_invalid_parameters_fail_with_a_clear_error(fmu, unzipdir, params, message):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(**params)
     try:

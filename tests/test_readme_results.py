@@ -11,7 +11,7 @@ import pytest
 
 from benchmarks.study_controllers import PAPER, TARGETS
 from benchmarks.study_table_seeds import BVA_0_5, BVA_MARGIN, PITCH_20, README_CLAIM, cells, seed_tables
-from orchestrator.report import DISPLAY
+from orchestrator.study.paper.tables import DISPLAY
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -152,8 +152,8 @@ def passive_emc():
     processes), as the paper study keys them."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from orchestrator import findings as F
-    from orchestrator.study import Job, _run_job
+    from orchestrator.study.paper import findings as F
+    from orchestrator.study.paper.jobs import Job, _run_job
 
     jobs = [
         Job("Passive", n, emc) for n in (*F.CONST, *F.ACCEL, *F.DECEL, "fishhook_20") for emc in (True, False)
@@ -176,7 +176,7 @@ def _figure(pattern: str) -> str:
 def test_the_readme_emc_findings_are_the_runs(passive_emc):
     """The findings paragraph and the EMC sentence of the README (passive, seed 1): each figure
     within the rounding of its printed digits, each verdict as the study's findings give it."""
-    from orchestrator import findings as F
+    from orchestrator.study.paper import findings as F
 
     change = {n: F._change(passive_emc, n) for n in (*F.CONST, *F.ACCEL, *F.DECEL, "fishhook_20")}
 

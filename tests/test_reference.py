@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import FMU_DIR, ROOT, built_fmu
 
-from orchestrator.algorithm import ALGORITHMS
-from orchestrator.convergence import convergence, reference_run, relative_errors
-from orchestrator.metrics import METRIC_KEYS
-from orchestrator.pack import pack
-from orchestrator.runs import run
+from orchestrator.core.algorithm import ALGORITHMS
+from orchestrator.core.pack import pack
+from orchestrator.study.convergence import convergence, reference_run, relative_errors
+from orchestrator.study.metrics import METRIC_KEYS
+from orchestrator.study.scenario_run import run
 
 CONST_20_TEST = 3.0  # s of const_20 (the test length); the RMS window is then 1-3 s
 

@@ -167,7 +167,7 @@ def _start_blocking(failing: Path, tmp_path: Path) -> tuple[subprocess.Popen, Pa
 
 
 def test_sigterm_while_a_user_do_step_blocks_stops_the_run_within_the_grace(failing, tmp_path):
-    from orchestrator.interrupts import GRACE_S
+    from orchestrator.core.interrupts import GRACE_S
 
     proc, out = _start_blocking(failing, tmp_path)
     # the progress line of step 1400, then the FMU's do_step at t=1.4 s blocks: a second later
@@ -369,7 +369,7 @@ def test_an_ssd_that_redefines_a_unit_of_its_fmus_is_refused_by_name(tmp_path, f
 _MAPS = """
 import sys
 from orchestrator import run
-from orchestrator.slave import share_extractions
+from orchestrator.core.slave import share_extractions
 if sys.argv[2] == "shared":
     share_extractions(sys.argv[3])
 counts = []
@@ -445,7 +445,7 @@ class _Recorder:
 def test_free_after_a_failure_makes_only_the_calls_fmi_allows(status, expected):
     from fmpy.fmi1 import FMICallException
 
-    from orchestrator.slave import Slave
+    from orchestrator.core.slave import Slave
 
     class File:  # the FmuFile both instances share
         model_name, fatal = "Toy", False
@@ -466,11 +466,11 @@ def test_free_after_a_failure_makes_only_the_calls_fmi_allows(status, expected):
 
 def test_the_limits_the_docs_state_are_the_codes():
     """README and docs/design.md state the limits in words; the tests above exercise the constants."""
-    from orchestrator.execution import Execution
-    from orchestrator.files import MAX_TEXT_BYTES
-    from orchestrator.interrupts import GRACE_S
-    from orchestrator.ssp import DEFAULT_LIMITS
-    from orchestrator.sweep import MAX_RUNS
+    from orchestrator.core.execution import Execution
+    from orchestrator.core.files import MAX_TEXT_BYTES
+    from orchestrator.core.interrupts import GRACE_S
+    from orchestrator.core.ssp.read import DEFAULT_LIMITS
+    from orchestrator.core.sweep import MAX_RUNS
 
     readme = (ROOT / "README.md").read_text()
     design = " ".join((ROOT / "docs/design.md").read_text().split())
@@ -533,7 +533,7 @@ def test_validate_lists_every_problem_of_every_fmu_in_an_ssp(tmp_path, fixture_f
 _ISOLATED = """
 import sys
 from orchestrator import run
-from orchestrator.errors import RunInterrupted
+from orchestrator.core.errors import RunInterrupted
 
 def progress(k, n, t):
     if k >= 200:

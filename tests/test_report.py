@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 from conftest import SSP_DIR
 
-from orchestrator.findings import CONST, DECEL, findings, verdict
-from orchestrator.metrics import METRIC_KEYS
-from orchestrator.report import PAPER_TABLE_1, PAPER_TABLE_2, controller_table
-from orchestrator.reportmd import FIGURES
-from orchestrator.study import jobs_for, paper_study
+from orchestrator.study.metrics import METRIC_KEYS
+from orchestrator.study.paper.findings import CONST, DECEL, findings, verdict
+from orchestrator.study.paper.jobs import jobs_for, paper_study
+from orchestrator.study.paper.report import FIGURES
+from orchestrator.study.paper.tables import PAPER_TABLE_1, PAPER_TABLE_2, controller_table
 
 VERDICTS = {"holds", "partly", "does not hold"}
 
@@ -159,7 +159,7 @@ def test_quick_jobs_stop_just_past_each_window_start():
 
 
 def test_the_study_progress_counts_in_its_unit(capsys):
-    from orchestrator.progress import Progress
+    from orchestrator.core.progress import Progress
 
     p = Progress("paper", unit="ms")
     p(1000, 4000, 1.0)  # a quarter of the study's simulated milliseconds
@@ -169,7 +169,7 @@ def test_the_study_progress_counts_in_its_unit(capsys):
 
 
 def test_an_unknown_scenario_is_named_before_anything_runs(tmp_path):
-    from orchestrator.errors import UserError
+    from orchestrator.core.errors import UserError
 
     with pytest.raises(UserError, match=r"no scenario 'const_99'; scenarios: const_5, const_10"):
         paper_study(SSP_DIR / "IwmEv.ssp", tmp_path, scenarios=["const_99"])

@@ -11,10 +11,17 @@ import pytest
 from fixtures import sspkit as kit
 from fixtures.sspkit import Binding, Comp, Conn
 
-from orchestrator.errors import SspError, UserError
-from orchestrator.execution import Execution
-from orchestrator.ssp import Limits, SspArchive, read_parameter_set, read_system, validate_ssp, variants
-from orchestrator.sspwrite import ssd_xml, ssv_xml
+from orchestrator.core.errors import SspError, UserError
+from orchestrator.core.execution import Execution
+from orchestrator.core.ssp.read import (
+    Limits,
+    SspArchive,
+    read_parameter_set,
+    read_system,
+    validate_ssp,
+    variants,
+)
+from orchestrator.core.ssp.write import ssd_xml, ssv_xml
 
 SSD_HEAD = (
     '<?xml version="1.0" encoding="UTF-8"?>\n'

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from orchestrator.metrics import METRIC_KEYS
-from orchestrator.report import PAPER_TABLE_1, controller_table, emc_table
-from orchestrator.study import Job, jobs_for
+from orchestrator.study.metrics import METRIC_KEYS
+from orchestrator.study.paper.jobs import Job, jobs_for
+from orchestrator.study.paper.tables import PAPER_TABLE_1, controller_table, emc_table
 
 
 def _result(scale: float, uef: float = 100.0) -> dict:

@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 from fixtures import sspkit as kit
 
-from orchestrator import sweep as sw
 from orchestrator.cli import main
-from orchestrator.errors import UserError
-from orchestrator.files import MAX_TEXT_BYTES
+from orchestrator.core import sweep as sw
+from orchestrator.core.errors import UserError
+from orchestrator.core.files import MAX_TEXT_BYTES
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT = 60  # s: the longest any child may take (no hang)
@@ -121,7 +121,7 @@ def test_runs_are_points_times_scenarios_times_emc_and_the_limit_itself_is_allow
 
 
 def test_runs_are_handed_to_dask_a_window_at_a_time_and_logged_as_they_finish(tmp_path):
-    """:func:`orchestrator.sweep._run_all` on a fake client: never more than two runs per worker
+    """:func:`orchestrator.core.sweep._run_all` on a fake client: never more than two runs per worker
     thread submitted at once; each finished run appended to the log (header once, same file);
     a run whose worker crashed is tried once more."""
 

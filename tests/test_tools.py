@@ -47,7 +47,7 @@ ECOS_TOLERANCE = 0.03
 @pytest.fixture(scope="module")
 def exported(ssp, tmp_path_factory):
     """The perturbed case of every variant, exported."""
-    from orchestrator.export import export
+    from orchestrator.core.export import export
 
     out = tmp_path_factory.mktemp("exported")
     return {
@@ -229,7 +229,7 @@ def test_fmpy_runs_passive_with_the_exported_parameter_set_but_starts_from_zero(
     """fmpy's simulate_ssp applies no binding; it applies the ``parameter_set`` it is given (the
     export's ``resources/fmpy_parameters.ssv``). It starts every connector at 0, so the first step
     sees zero inputs (the drives a zero speed and reference): its trajectory is not iwm-cosim's."""
-    from orchestrator.export import FMPY_SET
+    from orchestrator.core.export import FMPY_SET
 
     got = run_tool("fmpy", exported["Passive"], 0.3, tmp_path, step=1e-3, parameters=FMPY_SET)[:, 1:]
     bare = run_tool("fmpy", exported["Passive"], 0.3, tmp_path, step=1e-3)[:, 1:]  # no parameter_set
@@ -244,7 +244,7 @@ def test_fmpy_runs_passive_with_the_exported_parameter_set_but_starts_from_zero(
 def test_fmpy_runs_the_controller_variants_and_defaults_to_a_hundredth_of_the_stop_time(
     variant, exported, tmp_path
 ):
-    from orchestrator.export import FMPY_SET
+    from orchestrator.core.export import FMPY_SET
 
     got = run_tool("fmpy", exported[variant], 0.1, tmp_path, parameters=FMPY_SET)
     assert np.isfinite(got).all()
@@ -253,7 +253,7 @@ def test_fmpy_runs_the_controller_variants_and_defaults_to_a_hundredth_of_the_st
 
 def test_the_export_command_writes_a_valid_archive_and_refuses_bad_input(ssp, tmp_path):
     from orchestrator.cli import main
-    from orchestrator.ssp import read_system, validate_ssp, variants
+    from orchestrator.core.ssp.read import read_system, validate_ssp, variants
 
     out = tmp_path / "x.ssp"
     code = main(["export", str(ssp), "--variant", "Pid", "--scenario", "accel_0_5", "--out", str(out)])
@@ -304,7 +304,7 @@ def probes(tmp_path_factory):
     from fixtures import sspkit as kit
 
     from fmus.build import build_fmu
-    from orchestrator.sspwrite import Binding, Comp, Conn, ssd_xml, ssv_xml
+    from orchestrator.core.ssp.write import Binding, Comp, Conn, ssd_xml, ssv_xml
 
     tmp = tmp_path_factory.mktemp("probes")
     fmus = {"Probe": build_fmu(kit.SPECS["Probe"], tmp / "fmus")}

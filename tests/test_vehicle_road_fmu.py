@@ -204,7 +204,7 @@ def test_scenario_from_parameters_alone(fmu, unzipdir):
     ],
 )
 def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir, params, reason):
-    from orchestrator.errors import SimulationError
+    from orchestrator.core.errors import SimulationError
 
     run = FmuRunner(fmu, "bad", unzipdir).init(**params)
     try:

@@ -1,0 +1,123 @@
+"""Pack ``build/ssp/IwmEv.ssp`` from the SSP sources (``ssp/``) and the built FMUs
+(``python -m orchestrator.core.pack --fmus build/fmus --out build/ssp``).
+
+The archive holds the variant SSDs at its root and the SSVs and FMUs under ``resources/``.
+A variant whose FMUs are not in ``--fmus`` is left out (and said so on stderr). Members are
+sorted and time-stamped 1980-01-01, so the same inputs give the same bytes. The packed archive
+is then checked as the orchestrator reads it: every SSD/SSV against the SSP 1.0 schemas, and
+every variant against its FMUs (connectors, connections, parameter names), so stale sources
+fail here with the file and name (regenerate them with ``python -m orchestrator.study.sspgen``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+from orchestrator.core.errors import UserError
+from orchestrator.core.files import read_limited
+
+__all__ = ["pack", "write_zip", "main", "ARCHIVE"]
+
+ROOT = Path(__file__).resolve().parents[2]
+ARCHIVE = "IwmEv.ssp"
+_EPOCH = (1980, 1, 1, 0, 0, 0)
+
+
+def _sources(sources: Path) -> tuple[dict[str, Path], dict[str, Path]]:
+    ssds = {p.stem: p for p in sorted(sources.glob("*.ssd"))}
+    ssvs = {p.relative_to(sources).as_posix(): p for p in sorted(sources.glob("resources/**/*.ssv"))}
+    return ssds, ssvs
+
+
+def _fmu_sources(ssd: Path) -> list[str]:
+    from orchestrator.core.ssp.read import NS, parse_xml
+
+    root = parse_xml(read_limited(ssd, str(ssd)), str(ssd))
+    return sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
+
+
+def write_zip(path: str | Path, members: dict[str, bytes]) -> None:
+    """Write ``members`` (archive name -> bytes) to the zip ``path``: sorted, deflated, dated
+    1980-01-01, so the same members give the same bytes."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname in sorted(members):
+            info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, members[arcname])
+
+
+def pack(
+    fmus: str | Path, out: str | Path, *, sources: str | Path = ROOT / "ssp", name: str = ARCHIVE
+) -> Path:
+    """Pack and check the archive; returns its path. Raises :class:`UserError`."""
+    from orchestrator.core.execution import Execution
+    from orchestrator.core.ssp.read import DEFAULT_LIMITS, read_system, validate_ssp
+
+    fmus, out, sources = Path(fmus), Path(out), Path(sources)
+    ssds, ssvs = _sources(sources)
+    if not ssds:
+        raise UserError(f"{sources}: no .ssd sources (generate them: python -m orchestrator.study.sspgen)")
+    members: dict[str, Path] = {}
+    for variant, ssd in ssds.items():
+        needed = _fmu_sources(ssd)
+        missing = [s for s in needed if not (fmus / Path(s).name).exists()]
+        if missing:
+            print(
+                f"pack: skipped {variant}: {', '.join(Path(m).name for m in missing)} not in {fmus}",
+                file=sys.stderr,
+            )
+            continue
+        members[f"{variant}.ssd"] = ssd
+        for s in needed:
+            members[s] = fmus / Path(s).name
+    if not members:
+        raise UserError(f"{fmus}: no variant has all its FMUs")
+    members.update(ssvs)
+    data = {k: read_limited(p, str(p), DEFAULT_LIMITS.max_member_bytes) for k, p in members.items()}
+    target = out / name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out, prefix=".packing-", suffix=".ssp")
+        os.close(fd)
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write {name}: {exc.strerror or exc}") from None
+    try:
+        try:
+            write_zip(tmp, data)
+        except OSError as exc:  # a full disk: the partial archive is removed below
+            raise UserError(f"--out {out}: cannot write {name}: {exc.strerror or exc}") from None
+        validate_ssp(tmp)
+        for variant in sorted(v[:-4] for v in members if v.endswith(".ssd")):
+            Execution(read_system(tmp, variant)).close()
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m orchestrator.core.pack", description=__doc__.splitlines()[0]
+    )
+    parser.add_argument("--fmus", default="build/fmus", help="folder of the built FMUs (default build/fmus)")
+    parser.add_argument("--out", default="build/ssp", help="output folder (default build/ssp)")
+    parser.add_argument("--sources", default=str(ROOT / "ssp"), help="SSP sources (default: the repo's ssp/)")
+    args = parser.parse_args(argv)
+    try:
+        path = pack(args.fmus, args.out, sources=args.sources)
+    except UserError as exc:
+        print(f"pack: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

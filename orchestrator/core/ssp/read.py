@@ -1,0 +1,657 @@
+"""Reading and validating SSP 1.0: ``.ssp`` archives, unpacked folders and variant ``.ssd`` files.
+
+fmpy's SSP reader (:mod:`fmpy.ssp.ssd`) does the schema validation (``validate_tree`` with the
+SSP 1.0 XSDs it ships), the structure (``handle_system``) and the parameter sets (``read_ssv``).
+What it does not do is written here:
+
+- safe access: archive members and folder files are checked before anything reads them (no
+  absolute or ``..`` paths, drive letters, backslashes, symbolic links, encrypted or oversized
+  members, too many members); XML is parsed with entities, DTDs and network access off, and any
+  ``DOCTYPE``/``ENTITY`` declaration is rejected;
+- folders and variants: fmpy reads ``SystemStructure.ssd`` from a zip only; here any root-level
+  ``NAME.ssd`` of an archive or folder is a variant;
+- what ``handle_system`` skips: connector types and units, ``ssc:LinearTransformation`` on
+  connections (fmpy looks for it in the wrong namespace), inline ``ssv:ParameterSet`` validation
+  (the SSD schema takes it laxly), ``DefaultExperiment`` and the OSP step-size annotations
+  (``osp:FixedStepAlgorithm baseStepSize`` on the experiment, ``osp:StepSizeHint value`` on a
+  component);
+- a clear error for what the orchestrator does not support (nested systems, system-level
+  connections, parameter mappings, signal dictionaries, non-linear transformations).
+
+Every error is an :class:`~orchestrator.core.errors.SspError` whose one-line message names the file
+and the element or parameter.
+"""
+
+from __future__ import annotations
+
+import io
+import lzma
+import math
+import posixpath
+import stat
+import zipfile
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+from fmpy.ssp import ssd as fmpy_ssd
+from lxml import etree
+
+from orchestrator.core.errors import SspError
+from orchestrator.core.files import MAX_TEXT_BYTES, read_limited, regular_file
+
+__all__ = [
+    "Limits",
+    "SspArchive",
+    "Connector",
+    "Parameter",
+    "ParameterBinding",
+    "Component",
+    "Connection",
+    "System",
+    "open_ssp",
+    "read_system",
+    "read_parameter_set",
+    "variants",
+    "validate_ssp",
+    "validate_document",
+    "parse_xml",
+]
+
+NS = dict(
+    fmpy_ssd.ns,
+    osp="http://opensimulationplatform.com/SSP/OSPAnnotations",
+    iwm="https://iwm-cosim.org/SSP/ExecutionOrder",
+)
+OSP_ANNOTATION = "com.opensimulationplatform"
+# System-level annotation: the Gauss-Seidel order, <iwm:ExecutionOrder><iwm:Component name=.../>
+ORDER_ANNOTATION = "org.iwm-cosim.ExecutionOrder"
+SCHEMAS = {"SSD": "SystemStructureDescription.xsd", "SSV": "SystemStructureParameterValues.xsd"}
+ROOTS = {"SSD": f"{{{NS['ssd']}}}SystemStructureDescription", "SSV": f"{{{NS['ssv']}}}ParameterSet"}
+DEFAULT_VARIANT = "SystemStructure"
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What an archive may contain before it is rejected as hostile."""
+
+    max_members: int = 4096
+    max_member_bytes: int = 256 * 2**20  # one FMU
+    max_total_bytes: int = 1024 * 2**20
+    max_xml_bytes: int = MAX_TEXT_BYTES
+
+
+DEFAULT_LIMITS = Limits()
+# What reading a corrupt member raises: a bad CRC or header (BadZipFile), a corrupt deflate stream
+# (zlib.error), a truncated one (EOFError), corrupt LZMA or bzip2 data (LZMAError, OSError).
+_READ_ERRORS = (
+    zipfile.BadZipFile,
+    zlib.error,
+    lzma.LZMAError,
+    EOFError,
+    OSError,
+    RuntimeError,
+    NotImplementedError,
+    ValueError,
+)
+
+# Entities, DTDs and the network are off; documents with a DOCTYPE are refused outright.
+_PARSER = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
+
+
+def parse_xml(data: bytes, label: str) -> etree._Element:
+    """Parse ``data`` (named ``label`` in errors) safely; reject DOCTYPE and ENTITY declarations."""
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        raise SspError(f"{label}: DOCTYPE and ENTITY declarations are not allowed")
+    try:
+        root = etree.fromstring(data, _PARSER)
+    except etree.XMLSyntaxError as exc:
+        raise SspError(f"{label}: not well-formed XML: {exc}") from None
+    if root.getroottree().docinfo.doctype:
+        raise SspError(f"{label}: DOCTYPE declarations are not allowed")
+    return root
+
+
+def validate_document(data: bytes, label: str) -> str:
+    """Parse and validate one SSD or SSV document (kind from ``label``'s suffix); returns the kind."""
+    kind = label.rsplit(".", 1)[-1].upper()
+    if kind not in SCHEMAS:
+        raise SspError(f"{label}: not an .ssd or .ssv file")
+    _validate(parse_xml(data, label), kind, label)
+    return kind
+
+
+def _validate(element: etree._Element, kind: str, label: str) -> None:
+    """Validate against the SSP 1.0 schema of ``kind`` ('SSD' or 'SSV') with fmpy's validator."""
+    if element.tag != ROOTS[kind]:
+        raise SspError(f"{label}: not an SSP 1.0 {kind} (root element {element.tag!r})")
+    try:
+        fmpy_ssd.validate_tree(element, SCHEMAS[kind])
+    except Exception as exc:  # noqa: BLE001 - fmpy raises a bare Exception listing the schema errors
+        lines = [ln for ln in str(exc).splitlines()[1:] if ln.strip()]
+        first = lines[0] if lines else str(exc)
+        more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+        raise SspError(f"{label}: not a valid SSP 1.0 {kind}: {first}{more}") from None
+
+
+def _check_member_name(name: str, label: str) -> str:
+    bad = (
+        not name
+        or name.startswith("/")
+        or "\\" in name
+        or "\x00" in name
+        or ":" in name.split("/")[0]
+        or any(part in ("", ".", "..") for part in name.rstrip("/").split("/"))
+    )
+    if bad:
+        raise SspError(f"{label}: illegal member name {name!r} (absolute, drive, backslash or '..' path)")
+    return name
+
+
+class SspArchive:
+    """Read-only, checked access to the files of an SSP: a ``.ssp`` zip archive or a folder.
+
+    Args:
+        path: the ``.ssp`` file or the unpacked folder.
+        limits: size and count limits (:class:`Limits`).
+        label: how the archive is named in messages (default: its path), e.g. the member name of
+            an FMU in an SSP rather than the temporary copy it is read from.
+    """
+
+    def __init__(self, path: str | Path, *, limits: Limits = DEFAULT_LIMITS, label: str | None = None):
+        self.path = Path(path)
+        self.name = label or str(self.path)
+        self.limits = limits
+        self._zip: zipfile.ZipFile | None = None
+        if not self.path.exists():
+            raise SspError(f"{self.name}: no such SSP file or folder")
+        if self.path.is_dir():
+            self._root = self.path.resolve()
+            self._members = self._scan_folder()
+        else:
+            # a device, a FIFO or a socket is refused before it is opened (a FIFO would block,
+            # /dev/zero never end), and so is a file larger than everything it may hold
+            regular_file(self.path, self.name, limits.max_total_bytes, error=SspError)
+            try:
+                self._zip = zipfile.ZipFile(self.path)
+            except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+                kind = "an FMU" if self.name.lower().endswith(".fmu") else "an SSP archive"
+                raise SspError(f"{self.name}: not {kind} ({exc})") from None
+            self._members = self._scan_zip()
+
+    # -- scanning ------------------------------------------------------------------------------
+    def _scan_zip(self) -> dict[str, zipfile.ZipInfo]:
+        infos = self._zip.infolist()
+        if len(infos) > self.limits.max_members:
+            raise SspError(f"{self.name}: {len(infos)} members, more than {self.limits.max_members}")
+        members: dict[str, zipfile.ZipInfo] = {}
+        total = 0
+        for info in infos:
+            name = _check_member_name(info.filename, self.name)
+            if name.endswith("/"):
+                continue
+            if stat.S_ISLNK(info.external_attr >> 16):
+                raise SspError(f"{self.name}: member {name!r} is a symbolic link")
+            if info.flag_bits & 0x1:
+                raise SspError(f"{self.name}: member {name!r} is encrypted")
+            if name in members:
+                raise SspError(f"{self.name}: member {name!r} appears twice")
+            if info.file_size > self.limits.max_member_bytes:
+                raise SspError(
+                    f"{self.name}: member {name!r} is {info.file_size} bytes, "
+                    f"more than {self.limits.max_member_bytes}"
+                )
+            total += info.file_size
+            if total > self.limits.max_total_bytes:
+                raise SspError(f"{self.name}: members total more than {self.limits.max_total_bytes} bytes")
+            members[name] = info
+        return members
+
+    def _scan_folder(self) -> dict[str, Path]:
+        members: dict[str, Path] = {}
+        for p in sorted(self._root.rglob("*")):
+            if len(members) >= self.limits.max_members:
+                raise SspError(f"{self.name}: more than {self.limits.max_members} files")
+            if p.is_symlink() and not p.exists():  # dangling: an editor's lock file, say
+                continue
+            if not p.is_dir():  # a FIFO or a device too: reading it is refused by name
+                members[p.relative_to(self._root).as_posix()] = p
+        return members
+
+    # -- access --------------------------------------------------------------------------------
+    def names(self) -> list[str]:
+        """All member names (relative POSIX paths), sorted."""
+        return sorted(self._members)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._members
+
+    def label(self, name: str) -> str:
+        """How member ``name`` is named in messages."""
+        return f"{self.name}!{name}" if self._zip is not None else str(Path(self.name) / name)
+
+    def _folder_file(self, name: str) -> Path:
+        p = (self._root / name).resolve()
+        if not p.is_relative_to(self._root):
+            raise SspError(f"{self.label(name)}: resolves outside the SSP folder (symbolic link?)")
+        return p
+
+    def read(self, name: str, limit: int | None = None) -> bytes:
+        """The bytes of member ``name`` (at most ``limit``, default ``limits.max_xml_bytes``)."""
+        limit = self.limits.max_xml_bytes if limit is None else limit
+        if name not in self._members:
+            raise SspError(f"{self.label(name)}: not found")
+        if self._zip is None:
+            return read_limited(self._folder_file(name), self.label(name), limit, error=SspError)
+        try:
+            with self._zip.open(self._members[name]) as f:
+                data = f.read(limit + 1)
+        except _READ_ERRORS as exc:
+            raise SspError(f"{self.label(name)}: cannot be read ({exc})") from None
+        if len(data) > limit:
+            raise SspError(f"{self.label(name)}: larger than {limit} bytes")
+        return data
+
+    def file(self, name: str, tmpdir: Path) -> Path:
+        """A filesystem path holding member ``name``: the file itself in a folder, a checked
+        copy under ``tmpdir`` for an archive."""
+        if name not in self._members:
+            raise SspError(f"{self.label(name)}: not found")
+        if self._zip is None:
+            path = self._folder_file(name)
+            regular_file(path, self.label(name), self.limits.max_member_bytes, error=SspError)
+            return path
+        dest = Path(tmpdir) / name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        limit = self.limits.max_member_bytes
+        try:
+            with self._zip.open(self._members[name]) as src, open(dest, "wb") as dst:
+                copied = 0
+                while chunk := src.read(1 << 20):
+                    copied += len(chunk)
+                    if copied > limit:
+                        raise SspError(f"{self.label(name)}: larger than {limit} bytes")
+                    dst.write(chunk)
+        except _READ_ERRORS as exc:
+            raise SspError(f"{self.label(name)}: cannot be read ({exc})") from None
+        return dest
+
+    def resolve(self, uri: str, label: str, what: str) -> str:
+        """The member a relative URI in a root-level SSD points to (``what`` names it in errors)."""
+        parts = urlsplit(uri)
+        if parts.scheme or parts.netloc or parts.query or parts.fragment:
+            raise SspError(f"{label}: {what} {uri!r}: only relative references into the SSP are supported")
+        path = unquote(parts.path)
+        norm = posixpath.normpath(path) if path else ""
+        if not norm or norm.startswith(("/", "../")) or norm == ".." or "\\" in norm:
+            raise SspError(f"{label}: {what} {uri!r} points outside the SSP")
+        if norm not in self._members:
+            raise SspError(f"{label}: {what} {uri!r} not found in {self.name}")
+        return norm
+
+    def close(self) -> None:
+        if self._zip is not None:
+            self._zip.close()
+            self._zip = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self):
+        return f"SspArchive({str(self.path)!r})"
+
+
+# -- the system description ------------------------------------------------------------------------
+@dataclass
+class Connector:
+    """A connector of a component: ``kind`` input/output/parameter/...; ``type`` Real/Integer/..."""
+
+    name: str
+    kind: str
+    type: str | None = None
+    unit: str | None = None
+
+
+@dataclass
+class Parameter:
+    """One value of a parameter set: ``value`` is already converted to int/float/bool/str."""
+
+    name: str
+    type: str
+    value: object
+    unit: str | None = None
+
+
+@dataclass
+class ParameterBinding:
+    """A parameter set bound to a component or the system; ``origin`` names it in errors."""
+
+    origin: str
+    parameters: list[Parameter]
+    prefix: str = ""
+
+
+@dataclass
+class Component:
+    name: str
+    source: str  # member name of the FMU in the archive
+    connectors: dict[str, Connector] = field(default_factory=dict)
+    bindings: list[ParameterBinding] = field(default_factory=list)
+    step_size_hint: float | None = None
+
+
+@dataclass
+class Connection:
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def label(self) -> str:
+        start, end = self.start_element or "(system)", self.end_element or "(system)"
+        return f"{start}.{self.start_connector} -> {end}.{self.end_connector}"
+
+
+@dataclass
+class System:
+    """One SSD variant, resolved against its archive. ``label`` names the SSD file in errors."""
+
+    archive: SspArchive
+    variant: str
+    label: str
+    name: str
+    components: list[Component]
+    connections: list[Connection]
+    bindings: list[ParameterBinding]
+    start_time: float | None = None
+    stop_time: float | None = None
+    step_size: float | None = None
+    units: dict[str, dict[str, float]] = field(default_factory=dict)
+    order: list[str] | None = None  # Gauss-Seidel order from the ExecutionOrder annotation
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+
+def open_ssp(path: str | Path, variant: str | None = None) -> tuple[SspArchive, str]:
+    """The archive and variant for ``path``: a ``.ssp`` file, a folder, or a ``NAME.ssd`` file
+    (whose folder is the archive and ``NAME`` the variant unless ``variant`` is given)."""
+    p = Path(path)
+    if p.suffix.lower() == ".ssd" and p.is_file():
+        return SspArchive(p.parent), variant or p.stem
+    return SspArchive(p), variant or DEFAULT_VARIANT
+
+
+def variants(archive: SspArchive) -> list[str]:
+    """The variant names: every root-level ``NAME.ssd``, ``SystemStructure`` first."""
+    names = sorted(n[:-4] for n in archive.names() if "/" not in n and n.endswith(".ssd"))
+    return sorted(names, key=lambda n: n != DEFAULT_VARIANT)
+
+
+def _convert(kind: str, raw: str, label: str, name: str):
+    try:
+        if kind == "Real":
+            value = float(raw)
+            if value != value or value in (float("inf"), float("-inf")):
+                raise ValueError("not finite")
+            return value
+        if kind == "Integer":
+            value = int(raw)
+            if not INT32_MIN <= value <= INT32_MAX:
+                raise SspError(
+                    f"{label}: parameter {name!r}: Integer value {raw!r} is outside the 32-bit range "
+                    f"of an FMI 2.0 Integer ({INT32_MIN}..{INT32_MAX})"
+                )
+            return value
+        if kind == "Boolean":
+            return raw.strip() in ("true", "1")
+        if kind in ("String", "Enumeration"):
+            return raw
+    except ValueError:
+        raise SspError(f"{label}: parameter {name!r}: {kind} value {raw!r} is not allowed") from None
+    raise SspError(f"{label}: parameter {name!r}: type {kind} is not supported")
+
+
+def _parameters(parameter_set, label: str) -> list[Parameter]:
+    out, seen = [], set()
+    for p in parameter_set.parameters:
+        if p.type is None:
+            raise SspError(f"{label}: parameter {p.name!r} has no value")
+        if p.name in seen:
+            raise SspError(f"{label}: parameter {p.name!r} is given twice")
+        seen.add(p.name)
+        out.append(Parameter(p.name, p.type, _convert(p.type, p.value, label, p.name), p.unit))
+    return out
+
+
+def read_parameter_set(archive: SspArchive, name: str) -> ParameterBinding:
+    """Read and validate the SSV member ``name`` (with fmpy's ``read_ssv``)."""
+    label = archive.label(name)
+    root = parse_xml(archive.read(name), label)
+    _validate(root, "SSV", label)
+    return ParameterBinding(label, _parameters(fmpy_ssd._get_parameter_set(root), label))
+
+
+def _osp_annotations(element, path: str):
+    for a in element.findall(f"{path}/ssc:Annotation", NS):
+        if a.get("type") == OSP_ANNOTATION:
+            yield a
+
+
+def _number_attr(el, attr: str, label: str, what: str, default: float | None = None) -> float | None:
+    """A finite number from attribute ``attr`` of ``el`` (``default`` when absent). The schemas
+    type these attributes xs:double, which admits NaN and INF: refused here, naming the element."""
+    raw = el.get(attr)
+    if raw is None:
+        return default
+    try:
+        value = float(raw)
+    except ValueError:
+        raise SspError(f"{label}: {what}: {attr}={raw!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SspError(f"{label}: {what}: {attr}={raw!r} must be a finite number")
+    return value
+
+
+def _float_attr(el, attr: str, label: str, what: str) -> float:
+    try:
+        value = float(el.get(attr))
+    except (TypeError, ValueError):
+        raise SspError(f"{label}: {what}: {attr}={el.get(attr)!r} is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise SspError(f"{label}: {what}: {attr}={value!r} must be a positive finite number")
+    return value
+
+
+def read_system(path: str | Path | SspArchive, variant: str | None = None) -> System:
+    """Read, validate and resolve one SSD variant of an SSP archive, folder or ``.ssd`` file.
+
+    Args:
+        path: ``.ssp`` file, unpacked folder, ``NAME.ssd`` file, or an open :class:`SspArchive`.
+        variant: ``NAME`` selects ``NAME.ssd`` at the archive's root (default ``SystemStructure``,
+            or the ``.ssd`` file's own name).
+    """
+    if isinstance(path, SspArchive):
+        archive, variant = path, variant or DEFAULT_VARIANT
+    else:
+        archive, variant = open_ssp(path, variant)
+    ssd_name = f"{variant}.ssd"
+    if ssd_name not in archive:
+        available = ", ".join(variants(archive)) or "none"
+        raise SspError(f"{archive.path}: no variant {variant!r} ({ssd_name}); variants: {available}")
+    label = archive.label(ssd_name)
+    root = parse_xml(archive.read(ssd_name), label)
+    _validate(root, "SSD", label)
+    system_el = root.find("ssd:System", NS)
+    _reject_unsupported(system_el, label)
+
+    # Referenced SSVs are checked here, then handed to fmpy's reader through an in-memory archive
+    # that holds only checked XML under normalised names.
+    ssv_members: dict[str, bytes] = {}
+    for b in system_el.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+        owner = b.getparent().getparent()
+        where = f"binding of {owner.get('name')!r}"
+        if b.get("type", "application/x-ssp-parameter-set") != "application/x-ssp-parameter-set":
+            raise SspError(f"{label}: {where}: parameter source type {b.get('type')!r} is not supported")
+        if b.get("sourceBase", "SSD") != "SSD":
+            raise SspError(f"{label}: {where}: sourceBase={b.get('sourceBase')!r} is not supported")
+        inline = b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
+        for ps in inline:
+            _validate(ps, "SSV", f"{label} ({where}, inline ParameterSet)")
+        if b.get("source") is not None:
+            member = archive.resolve(b.get("source"), label, f"{where}: parameter source")
+            ssv_root = parse_xml(archive.read(member), archive.label(member))
+            _validate(ssv_root, "SSV", archive.label(member))
+            ssv_members[member] = etree.tostring(ssv_root)
+            b.set("source", member)
+        elif not inline:
+            raise SspError(f"{label}: {where}: a ParameterBinding needs a source or inline ParameterValues")
+    memzip = io.BytesIO()
+    with zipfile.ZipFile(memzip, "w") as zf:
+        for name, data in ssv_members.items():
+            zf.writestr(name, data)
+    parsed = fmpy_ssd.handle_system(system_el, filename=memzip)
+
+    components = []
+    seen = set()
+    comp_els = system_el.findall("ssd:Elements/ssd:Component", NS)
+    for comp_el, comp in zip(comp_els, (e for e in parsed.elements), strict=True):
+        what = f"component {comp.name!r}"
+        if comp.name in seen:
+            raise SspError(f"{label}: {what} is defined twice")
+        seen.add(comp.name)
+        ctype = comp_el.get("type")
+        if ctype not in (None, "application/x-fmu-sharedlibrary"):
+            raise SspError(f"{label}: {what}: type {ctype!r} is not supported (FMUs only)")
+        source = archive.resolve(comp.source, label, f"{what}: source")
+        if not source.lower().endswith(".fmu"):
+            raise SspError(f"{label}: {what}: source {comp.source!r} is not an FMU")
+        connectors = {}
+        for c_el in comp_el.findall("ssd:Connectors/ssd:Connector", NS):
+            name = c_el.get("name")
+            if name in connectors:
+                raise SspError(f"{label}: {what}: connector {name!r} is declared twice")
+            ctype_el = next((ch for ch in c_el if etree.QName(ch).namespace == NS["ssc"]), None)
+            ctyp = etree.QName(ctype_el).localname if ctype_el is not None else None
+            unit = ctype_el.get("unit") if ctype_el is not None else None
+            connectors[name] = Connector(name, c_el.get("kind"), ctyp, unit)
+        hint = None
+        for a in _osp_annotations(comp_el, "ssd:Annotations"):
+            h = a.find("osp:StepSizeHint", NS)
+            if h is not None:
+                hint = _float_attr(h, "value", label, f"{what}: osp:StepSizeHint")
+        bindings = _bindings(comp_el, comp, archive, label)
+        components.append(Component(comp.name, source, connectors, bindings, hint))
+
+    connections = []
+    conn_els = system_el.findall("ssd:Connections/ssd:Connection", NS)
+    for c_el in conn_els:
+        conn = Connection(
+            c_el.get("startElement"),
+            c_el.get("startConnector"),
+            c_el.get("endElement"),
+            c_el.get("endConnector"),
+        )
+        if conn.start_element is None or conn.end_element is None:
+            raise SspError(f"{label}: connection {conn.label}: system-level connectors are not supported")
+        lt = c_el.find("ssc:LinearTransformation", NS)
+        if lt is not None:
+            what = f"connection {conn.label}: ssc:LinearTransformation"
+            conn.factor = _number_attr(lt, "factor", label, what, 1.0)
+            conn.offset = _number_attr(lt, "offset", label, what, 0.0)
+        for other in ("BooleanMappingTransformation", "IntegerMappingTransformation"):
+            if c_el.find(f"ssc:{other}", NS) is not None:
+                raise SspError(f"{label}: connection {conn.label}: ssc:{other} is not supported")
+        if c_el.find("ssc:EnumerationMappingTransformation", NS) is not None:
+            raise SspError(f"{label}: connection {conn.label}: enumeration mappings are not supported")
+        connections.append(conn)
+
+    system = System(
+        archive=archive,
+        variant=variant,
+        label=label,
+        name=root.get("name"),
+        components=components,
+        connections=connections,
+        bindings=_bindings(system_el, parsed, archive, label),
+    )
+    for a in system_el.findall("ssd:Annotations/ssc:Annotation", NS):
+        if a.get("type") == ORDER_ANNOTATION:
+            names = [c.get("name") for c in a.findall("iwm:ExecutionOrder/iwm:Component", NS)]
+            if sorted(map(str, names)) != sorted(c.name for c in components):
+                raise SspError(
+                    f"{label}: {ORDER_ANNOTATION} annotation lists {names}, not each component once"
+                )
+            system.order = names
+    exp = root.find("ssd:DefaultExperiment", NS)
+    if exp is not None:
+        system.start_time = _number_attr(exp, "startTime", label, "DefaultExperiment")
+        system.stop_time = _number_attr(exp, "stopTime", label, "DefaultExperiment")
+        if system.stop_time is not None and not system.stop_time > (system.start_time or 0.0):
+            raise SspError(
+                f"{label}: DefaultExperiment: stopTime={exp.get('stopTime')!r} must be after "
+                f"startTime={exp.get('startTime', '0')!r}"
+            )
+        for a in _osp_annotations(exp, "ssd:Annotations"):
+            fs = a.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
+            if fs is not None:
+                system.step_size = _float_attr(fs, "baseStepSize", label, "osp:FixedStepAlgorithm")
+    for u in root.findall("ssd:Units/ssc:Unit", NS):
+        bu = u.find("ssc:BaseUnit", NS)
+        what = f"unit {u.get('name')!r}: ssc:BaseUnit"
+        for attr in bu.attrib if bu is not None else {}:
+            _number_attr(bu, attr, label, what)
+        system.units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
+    return system
+
+
+def _reject_unsupported(system_el, label: str) -> None:
+    if system_el.find("ssd:Elements/ssd:System", NS) is not None:
+        raise SspError(f"{label}: nested systems are not supported")
+    if system_el.find("ssd:Elements/ssd:SignalDictionaryReference", NS) is not None:
+        raise SspError(f"{label}: signal dictionary references are not supported")
+    if system_el.find("ssd:SignalDictionaries", NS) is not None:
+        raise SspError(f"{label}: signal dictionaries are not supported")
+    if next(system_el.iter(f"{{{NS['ssd']}}}ParameterMapping"), None) is not None:
+        raise SspError(f"{label}: parameter mappings (ssd:ParameterMapping) are not supported")
+
+
+def _bindings(element_el, parsed, archive: SspArchive, label: str) -> list[ParameterBinding]:
+    """The bindings of one element in document order, each a list of typed parameters."""
+    out = []
+    binding_els = element_el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)
+    for b_el, b in zip(binding_els, parsed.parameterBindings, strict=True):
+        origin = archive.label(b.source) if b.source else f"{label} (inline parameters of {parsed.name!r})"
+        params = []
+        for ps in b.parameterValues:
+            params += _parameters(ps, origin)
+        out.append(ParameterBinding(origin, params, b_el.get("prefix", "")))
+    return out
+
+
+def validate_ssp(path: str | Path) -> list[str]:
+    """Validate every ``.ssd`` and ``.ssv`` of an SSP archive or folder against the SSP 1.0
+    schemas, and resolve every variant. Returns the checked files; raises :class:`SspError`."""
+    archive, _ = open_ssp(path)
+    checked = []
+    with archive:
+        for name in archive.names():
+            if name.rsplit(".", 1)[-1].upper() in SCHEMAS:
+                validate_document(archive.read(name), archive.label(name))
+                checked.append(archive.label(name))
+        for v in variants(archive):
+            read_system(archive, v)
+    if not any(c.endswith(".ssd") for c in checked):
+        raise SspError(f"{path}: no .ssd file at the root")
+    return checked

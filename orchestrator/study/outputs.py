@@ -1,0 +1,77 @@
+"""Result folders (``--out DIR``): checked before anything runs, then written so that what is
+there can be trusted (``metrics.json`` last and atomically). Every error is a
+:class:`~orchestrator.core.errors.UserError` naming the folder."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from orchestrator.core.errors import UserError
+from orchestrator.core.files import utf8_path, write_atomic
+
+__all__ = ["out_dir", "save_json", "write_run", "write_convergence"]
+
+
+def out_dir(path: str | Path) -> Path:
+    """``path`` created and checked writable, before anything runs: an unusable folder is bad
+    input, not a finished run's results thrown away."""
+    out = utf8_path(path, "--out")  # else pyarrow and the JSON would fail once the run is done
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
+            pass
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
+    return out
+
+
+def save_json(path: Path, obj) -> None:
+    """``obj`` as standard JSON in ``path``, atomically (:func:`orchestrator.core.jsonio.write_json`)."""
+    from orchestrator.core.jsonio import write_json
+
+    try:
+        write_json(path, obj)
+    except OSError as exc:
+        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None
+
+
+def write_run(out: Path, result, summary: dict) -> None:
+    """One run's folder: ``recording.parquet``, ``recording.csv`` (units beside it),
+    ``traces.png``, then ``metrics.json`` (``summary``) last: a ``metrics.json`` is only there
+    once everything it describes is written."""
+    from orchestrator.core.observer import write_csv, write_parquet
+
+    try:
+        (out / "metrics.json").unlink(missing_ok=True)  # a previous run's must not stand for this one
+        write_parquet(result.recording, out / "recording.parquet")
+        write_csv(result.recording, out / "recording.csv")
+        if len(result.recording.index):
+            from orchestrator.study.plots import plot_traces
+
+            plot_traces(
+                result.recording, out / "traces.png", title=f"{result.variant} {result.scenario or ''}"
+            )
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results: {exc}") from None
+    save_json(out / "metrics.json", summary)
+
+
+def write_convergence(out: Path, study: dict) -> None:
+    """A convergence study's folder: ``convergence.json``, ``convergence.csv`` (one row per run:
+    each metric and its relative error) and ``convergence.png``."""
+    from orchestrator.study.plots import plot_convergence
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        save_json(out / "convergence.json", study)
+        keys = [k for k in study["reference"] if k != "corners"]
+        rows = ["algorithm,coupling,step_s," + ",".join(f"{k},{k}_rel_err" for k in keys)]
+        rows.append("reference,,," + ",".join(f"{study['reference'][k]!r}," for k in keys))
+        for r in study["runs"]:
+            cells = [f"{r['metrics'][k]!r},{r['rel_err'][k]!r}" for k in keys]
+            rows.append(f"{r.get('algorithm', '')},{r['coupling']},{r['step']!r}," + ",".join(cells))
+        write_atomic(out / "convergence.csv", "\n".join(rows) + "\n")
+        plot_convergence(study, out / "convergence.png")
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results: {exc}") from None

@@ -1,0 +1,87 @@
+"""Scenarios: the paper's driving scenarios as parameter sets of the vehicle in an SSP.
+
+A scenario is an SSV parameter set ``resources/scenarios/<name>.ssv`` in the SSP, applied to the
+``vehicle`` component after the SSD's own bindings (and before ``--set`` overrides). Its
+parameters are the flat names of :func:`fmus.models.scenario.scenario_to_parameters`, so the
+vehicle's parameters also tell a run the scenario's duration (the default stop time) and
+analysis window (the metrics' RMS window). Runs themselves: :mod:`orchestrator.study.scenario_run`.
+"""
+
+from __future__ import annotations
+
+from orchestrator.core.errors import UserError
+from orchestrator.core.ssp.read import SspArchive, read_parameter_set
+
+__all__ = [
+    "SCENARIO_DIR",
+    "SCENARIO_COMPONENT",
+    "describe_scenarios",
+    "list_scenarios",
+    "scenario_binding",
+    "vehicle_scenario",
+]
+
+SCENARIO_DIR = "resources/scenarios"
+SCENARIO_COMPONENT = "vehicle"
+
+
+def list_scenarios(archive: SspArchive) -> list[str]:
+    """The scenario names of an SSP (``resources/scenarios/<name>.ssv``), sorted."""
+    prefix = SCENARIO_DIR + "/"
+    return sorted(
+        n[len(prefix) : -4]
+        for n in archive.names()
+        if n.startswith(prefix) and n.endswith(".ssv") and "/" not in n[len(prefix) :]
+    )
+
+
+def scenario_binding(archive: SspArchive, name: str):
+    """The validated parameter set of scenario ``name`` (an error lists the available ones)."""
+    member = f"{SCENARIO_DIR}/{name}.ssv"
+    if "/" in name or member not in archive:
+        available = ", ".join(list_scenarios(archive)) or "none"
+        raise UserError(f"{archive.path}: no scenario {name!r}; scenarios: {available}")
+    return read_parameter_set(archive, member)
+
+
+def vehicle_scenario(parameters: dict):
+    """The :class:`fmus.models.scenario.Scenario` described by a vehicle's parameters, or
+    ``None`` when they are not a scenario (a fixture system, missing keys)."""
+    try:
+        from fmus.models.scenario import PAPER_SCENARIOS, scenario_from_parameters, scenario_to_parameters
+    except ImportError:
+        return None
+    keys = scenario_to_parameters(next(iter(PAPER_SCENARIOS.values())))
+    if not set(keys) <= set(parameters):
+        return None
+    try:
+        return scenario_from_parameters({k: parameters[k] for k in keys})
+    except ValueError as exc:
+        raise UserError(f"{SCENARIO_COMPONENT}: the scenario parameters are inconsistent: {exc}") from None
+
+
+def describe_scenarios(ssp) -> list[dict]:
+    """Every scenario of the SSP at ``ssp``: ``name``, ``file`` and, for a vehicle scenario,
+    ``kind``, ``v_start``, ``v_end`` (m/s), ``duration`` (s) and the RMS ``window`` (s)."""
+    from orchestrator.core.ssp.read import open_ssp
+
+    archive, _ = open_ssp(ssp)
+    rows = []
+    with archive:
+        for name in list_scenarios(archive):
+            binding = scenario_binding(archive, name)
+            row = {"name": name, "file": binding.origin}
+            try:
+                s = vehicle_scenario({p.name: p.value for p in binding.parameters})
+            except UserError:
+                s = None
+            if s is not None:
+                row.update(
+                    kind=s.kind,
+                    v_start=s.v_start,
+                    v_end=s.v_end,
+                    duration=s.duration,
+                    window=list(s.analysis_window()),
+                )
+            rows.append(row)
+    return rows
