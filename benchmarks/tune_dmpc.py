@@ -117,6 +117,7 @@ class Tuner:
         sets it) → per point ``{scenario: metrics}``; a failed run raises, or with
         ``failures="skip"`` leaves its scenario out of the point's dict (its error is printed)."""
         from orchestrator.core.sweep import read_spec, sweep
+        from orchestrator.study.scenario_run import ScenarioRun
 
         folder = self.out / name
         folder.mkdir(parents=True, exist_ok=True)
@@ -133,7 +134,7 @@ class Tuner:
         t0 = time.perf_counter()
         n = len(design) * len(scenarios)
         rows = sweep(
-            read_spec(path),
+            read_spec(path, ScenarioRun),
             scheduler=self.scheduler,
             workers=self.workers,
             out_csv=folder / "sweep.csv",

@@ -116,8 +116,9 @@ def _metrics(rows: np.ndarray, names: list[str], reference: dict) -> dict:
 @pytest.fixture(scope="module")
 def exported(ssp, tmp_path_factory):
     from orchestrator.core.export import export
+    from orchestrator.study.scenario_run import ScenarioRun
 
-    return export(ssp, tmp_path_factory.mktemp("exported") / "accel.ssp", **CASE)["out"]
+    return export(ScenarioRun(ssp, **CASE), tmp_path_factory.mktemp("exported") / "accel.ssp")["out"]
 
 
 def test_libcosim_on_an_exported_archive_within_one_percent(exported, reference, tmp_path):
@@ -150,7 +151,7 @@ def test_fmpy_simulate_ssp_on_an_exported_archive_within_one_percent(exported, r
 def test_the_container_fmu_in_fmpy_within_one_percent(ssp, reference, tmp_path):
     from fmpy import simulate_fmu
 
-    from orchestrator.core.container import build_container
+    from orchestrator.study.system_fmu import build_container
 
     info = build_container(ssp, out=tmp_path / "Accel.fmu", **CASE)
     stop = float(reference[True]["recording"].index[-1])

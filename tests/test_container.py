@@ -21,10 +21,10 @@ from lxml import etree
 
 from orchestrator import run
 from orchestrator.cli import main
-from orchestrator.core.container import build_container
 from orchestrator.core.errors import UserError
 from orchestrator.core.ssp.read import read_system
 from orchestrator.core.ssp.write import ssd_xml
+from orchestrator.study.system_fmu import build_container
 
 STOP = 1.0  # s simulated of const_20 (the default scenario)
 PERTURBED = "controller.q_re=2000"  # the README's --set example: the DMPC's eccentricity weight

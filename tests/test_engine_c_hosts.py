@@ -100,12 +100,13 @@ def archive(tmp_path_factory) -> Path:
     """The exported archive, once: every value in component-level parameter sets named "export"."""
     from orchestrator.core.export import PARAMETER_SET as exported_set
     from orchestrator.core.export import export
+    from orchestrator.study.scenario_run import ScenarioRun
 
     assert exported_set == PARAMETER_SET
     ssp = SSP_DIR / "IwmEv.ssp"
     assert ssp.exists(), "run `make ssp`"
     out = tmp_path_factory.mktemp("engine_c_hosts_ssp") / "exported.ssp"
-    return Path(export(ssp, out, variant=VARIANT, scenario=SCENARIO, overrides=OVERRIDES)["out"])
+    return Path(export(ScenarioRun(ssp, variant=VARIANT, scenario=SCENARIO, overrides=OVERRIDES), out)["out"])
 
 
 def fmu_binaries(archive: Path) -> list[str]:

@@ -300,14 +300,15 @@ def test_a_point_that_crashes_its_worker_or_fails_is_a_row_and_the_sweep_finishe
 
 
 def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_path):
-    import orchestrator.study.scenario_run
+    import orchestrator.core.sweep
     from orchestrator.core.sweep import points, read_spec, row, run_point
+    from orchestrator.study.scenario_run import ScenarioRun
 
     def boom(*args, **kwargs):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(orchestrator.study.scenario_run, "run", boom)
-    spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'))
+    monkeypatch.setattr(orchestrator.core.sweep, "simulate", boom)
+    spec = read_spec(_spec(tmp_path, folder, '"g.gain" = [1.0]'), ScenarioRun)
     (point,) = points(spec)
     result = run_point(spec, point)
     assert result == {"status": "failed", "error": "RuntimeError: boom; second line", "metrics": {}}

@@ -276,7 +276,7 @@ def _fills_up_after(monkeypatch, cls, name: str, calls: int, where: Path, partia
 
 
 def test_a_full_disk_leaves_no_truncated_container_at_out(monkeypatch, tmp_path, ssp):
-    from orchestrator.core.container import build_container
+    from orchestrator.study.system_fmu import build_container
 
     where = tmp_path / "out"
     where.mkdir()

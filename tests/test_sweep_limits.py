@@ -21,6 +21,7 @@ from orchestrator.cli import main
 from orchestrator.core import sweep as sw
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import MAX_TEXT_BYTES
+from orchestrator.study.scenario_run import ScenarioRun
 
 ROOT = Path(__file__).resolve().parents[1]
 WAIT = 60  # s: the longest any child may take (no hang)
@@ -102,16 +103,16 @@ def test_a_sweep_of_more_than_max_runs_is_refused_by_counting(
 def test_runs_are_points_times_scenarios_times_emc_and_the_limit_itself_is_allowed(tmp_path):
     grid = "\n".join(f'"g.p{k}" = {list(range(10))}' for k in range(5))
     spec = _spec(tmp_path, "x.ssp", grid)
-    assert sw.count_runs(sw.read_spec(spec)) == sw.MAX_RUNS  # at the limit: read
+    assert sw.count_runs(sw.read_spec(spec, ScenarioRun)) == sw.MAX_RUNS  # at the limit: read
     spec.write_text(spec.read_text().replace("[grid]", 'scenario = ["a", "b"]\nemc = [true, false]\n[grid]'))
     with pytest.raises(
         UserError, match=r"400000 runs \(100000 points × 2 scenario\(s\) × 2 emc value\(s\)\)"
     ):
-        sw.read_spec(spec)
+        sw.read_spec(spec, ScenarioRun)
     design = tmp_path / "design.json"
     design.write_text(json.dumps({"ssp": "x.ssp", "points": [{"g.gain": 1.0}] * (sw.MAX_RUNS + 1)}))
     with pytest.raises(UserError, match=f"{design}: {sw.MAX_RUNS + 1} runs"):
-        sw.read_spec(design)
+        sw.read_spec(design, ScenarioRun)
     # a spec made by hand is checked too, before any point is listed
     big = sw.SweepSpec(path="by-hand", grid={f"g.p{k}": list(range(10)) for k in range(8)})
     assert sw.count_runs(big) == 10**8
@@ -212,7 +213,7 @@ def test_the_log_gains_a_column_a_row_brings_and_sweep_csv_ends_in_grid_order(ca
     def progress(done, total, point):
         seen.append(len(pd.read_csv(csv)))  # the log: one row per finished point
 
-    spec = sw.read_spec(_spec(tmp_path, folder, '"g.gain" = [3.0, 1.0, 2.0]'))
+    spec = sw.read_spec(_spec(tmp_path, folder, '"g.gain" = [3.0, 1.0, 2.0]'), ScenarioRun)
     (tmp_path / "out").mkdir()
     result = sw.sweep(spec, workers=1, progress=progress, out_csv=csv)
     assert seen == [1, 2, 3]

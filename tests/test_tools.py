@@ -48,10 +48,15 @@ ECOS_TOLERANCE = 0.03
 def exported(ssp, tmp_path_factory):
     """The perturbed case of every variant, exported."""
     from orchestrator.core.export import export
+    from orchestrator.study.scenario_run import ScenarioRun
 
     out = tmp_path_factory.mktemp("exported")
     return {
-        v: Path(export(ssp, out / f"{v}.ssp", variant=v, scenario=SCENARIO, overrides=OVERRIDES)["out"])
+        v: Path(
+            export(ScenarioRun(ssp, variant=v, scenario=SCENARIO, overrides=OVERRIDES), out / f"{v}.ssp")[
+                "out"
+            ]
+        )
         for v in VARIANTS
     }
 

@@ -1,16 +1,17 @@
 """The whole coupled system as one FMI 2.0 co-simulation FMU, built with fmu-manipulation-toolbox.
 
 :func:`build_container` reads an SSP variant with the orchestrator's own set-up
-(:func:`orchestrator.study.scenario_run.prepared`: the SSD's parameter bindings, the scenario, ``--set``
-overrides), and gives fmu-manipulation-toolbox's :class:`FMUContainer` one embedded FMU per
+(:func:`orchestrator.core.simulation.prepared`: the SSD's parameter bindings, the scenario,
+``--set`` overrides), and gives fmu-manipulation-toolbox's :class:`FMUContainer` one embedded FMU per
 component (named after it), every connection of the SSD as a link, the resolved parameter values
 as start values (the container sets them on its embedded FMUs before initialization), the SSD's
 macro step as its internal step and the scenario's duration as its default stop time.
 
 The container exposes, as outputs named ``<component>.<variable>`` like the orchestrator's
-recordings: every output of ``vehicle``, every output of each ``uef_<c>``, and the controller's
-``f_act_<c>``. It has no inputs. The toolbox writes no units and names its internal link
-variables ``<component>.<output>`` too, which would clash with the exposed outputs; so its
+recordings, what its caller chooses (default every output; the paper's system FMU,
+:mod:`orchestrator.study.system_fmu`, chooses its own). It has no inputs. The toolbox writes no
+units and names its internal link variables ``<component>.<output>`` too, which would clash with
+the exposed outputs; so its
 ``modelDescription.xml`` is then completed: link variables renamed ``link.<component>.<output>``,
 every Real given the unit its embedded FMU declares, with those ``UnitDefinitions``.
 
@@ -27,20 +28,18 @@ import shutil
 import tempfile
 import uuid
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from lxml import etree
 
 from orchestrator.core.errors import UserError
-from orchestrator.core.files import atomic_path, utf8_path
-from orchestrator.study.outputs import out_dir
-from orchestrator.study.scenario_run import prepared
+from orchestrator.core.files import atomic_path, out_dir, utf8_path
+from orchestrator.core.simulation import RunSpec, prepared
 
-__all__ = ["CONTAINER_NAME", "DEFAULT_SCENARIO", "ContainerInfo", "exposed_outputs", "build_container"]
+__all__ = ["ContainerInfo", "all_outputs", "build_container"]
 
-CONTAINER_NAME = "IwmEvSystem"  # modelIdentifier, and the FMU's file name in build/fmus
-DEFAULT_SCENARIO = "const_20"
 LINK_PREFIX = "link."  # the toolbox's link variables, renamed away from the exposed outputs
 
 
@@ -72,15 +71,9 @@ class ContainerInfo:
         }
 
 
-def exposed_outputs(component: str, model_variables) -> list[str]:
-    """The variables of ``component`` the container exposes: every output of the vehicle and of a
-    UEF, the controller's ``f_act_*`` forces, nothing of the drives."""
-    outputs = [v.name for v in model_variables if v.causality == "output"]
-    if component == "vehicle" or component.startswith("uef_"):
-        return outputs
-    if component == "controller":
-        return [n for n in outputs if n.startswith("f_act_")]
-    return []
+def all_outputs(component: str, model_variables) -> list[str]:
+    """Every output of every component: what the container exposes unless told otherwise."""
+    return [v.name for v in model_variables if v.causality == "output"]
 
 
 def _start_text(value) -> str | bool:
@@ -94,28 +87,22 @@ def _start_text(value) -> str | bool:
 
 
 def build_container(
-    ssp=None,
+    spec: RunSpec,
     *,
     out: str | Path,
-    variant: str | None = None,
-    scenario: str | None = DEFAULT_SCENARIO,
-    overrides: list[str] = (),
-    step_size: float | None = None,
-    stop_time: float | None = None,
+    name: str = "System",
+    exposed: Callable[[str, list], list[str]] = all_outputs,
 ) -> ContainerInfo:
-    """Build the container FMU of one SSP variant and scenario at ``out`` (a ``.fmu`` path).
+    """Build the container FMU of the run ``spec`` (its variant, scenario, overrides, step and
+    stop time) at ``out`` (a ``.fmu`` path).
 
     Args:
-        ssp: ``.ssp`` archive, folder or ``.ssd`` (default
-            :func:`orchestrator.study.scenario_run.default_ssp`).
+        spec: the run; ``step_size`` is the internal step (default the SSD's), ``stop_time`` the
+            FMU's default stop time (default the scenario's duration, else the SSD's).
         out: the FMU to write (its folder is created).
-        variant: SSD variant (default ``SystemStructure``).
-        scenario: scenario parameter set applied to ``vehicle`` (default ``const_20``; ``None``:
-            the SSD's bindings only).
-        overrides: ``comp.param=value`` strings, applied last (as ``iwm-cosim run --set``).
-        step_size: internal step in s (default the SSD's, 1 ms).
-        stop_time: the FMU's default stop time in s (default the scenario's duration, else the
-            SSD's); an importer may run it longer, up to the end of the road.
+        name: the FMU's ``modelIdentifier``.
+        exposed: ``exposed(component, model_variables)``, the variables of a component the
+            container exposes as outputs ``<component>.<variable>`` (default every output).
 
     Raises:
         UserError: bad input, or a system the container cannot represent (a connection with a
@@ -134,14 +121,7 @@ def build_container(
         raise UserError(f"--out {out}: the container is an FMU; give a path ending in .fmu")
     out_dir(out.parent)  # an unwritable folder is refused before anything is built
     with (
-        prepared(
-            ssp,
-            variant=variant,
-            scenario=scenario,
-            overrides=overrides,
-            step_size=step_size,
-            stop_time=stop_time,
-        ) as prep,
+        prepared(spec) as prep,
         tempfile.TemporaryDirectory(prefix="iwm_container_") as tmp,
     ):
         ex = prep.execution
@@ -153,13 +133,13 @@ def build_container(
         info = ContainerInfo(
             path=out,
             variant=prep.variant,
-            scenario=scenario,
+            scenario=spec.scenario,
             step_size=ex.step_size,
             stop_time=prep.stop_time,
         )
         origin: dict[str, tuple[str, str]] = {}  # container variable -> (component, variable)
         try:
-            container = FMUContainer(CONTAINER_NAME, work, fmi_version=2)
+            container = FMUContainer(name, work, fmi_version=2)
             for comp in prep.system.components:
                 container.get_fmu(sources[comp.source].name, name=f"{comp.name}.fmu")
             for conn, a, ac, b, bc in ex.connections:
@@ -174,7 +154,7 @@ def build_container(
                 link.name = f"{LINK_PREFIX}{comp}.{var}"
                 origin[link.name] = (comp, var)
             for comp in prep.system.components:
-                for var in exposed_outputs(comp.name, ex.fmus[comp.name].md.modelVariables):
+                for var in exposed(comp.name, ex.fmus[comp.name].md.modelVariables):
                     name = f"{comp.name}.{var}"
                     container.add_output(f"{comp.name}.fmu", var, name)
                     origin[name] = (comp.name, var)

@@ -34,7 +34,7 @@ class SimulationError(Exception):
 
 class RunInterrupted(KeyboardInterrupt):
     """A run stopped by Ctrl-C or SIGTERM (exit code 130). A ``KeyboardInterrupt``, so it stops a
-    script as Ctrl-C does; ``result`` is the :class:`~orchestrator.study.scenario_run.RunResult` with status
+    script as Ctrl-C does; ``result`` is the :class:`~orchestrator.core.simulation.RunResult` with status
     ``'interrupted'`` and what was recorded until then."""
 
     def __init__(self, result):

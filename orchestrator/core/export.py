@@ -32,8 +32,8 @@ from pathlib import Path
 
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import utf8_path
+from orchestrator.core.simulation import RunSpec, prepared
 from orchestrator.core.ssp.write import Binding, Comp, Conn, ssd_xml, ssv_xml
-from orchestrator.study.scenario_run import default_ssp, prepared
 
 __all__ = ["export", "PARAMETER_SET", "FMPY_SET", "EXPORT_VARIANT"]
 
@@ -52,19 +52,11 @@ def _parameters(ex, component: str) -> list[tuple]:
     ]
 
 
-def export(
-    ssp: str | Path | None,
-    out: str | Path,
-    *,
-    variant: str | None = None,
-    scenario: str | None = None,
-    overrides: list[str] = (),
-    note: Callable[[str], None] | None = None,
-) -> dict:
-    """Write the single-system archive ``out`` (a ``.ssp`` path) for ``variant`` of ``ssp`` with
-    ``scenario`` and ``overrides`` (``comp.param=value``, as ``iwm-cosim run --set``) applied.
-    Returns a summary (``out``, ``variant``, ``scenario``, ``overrides``, ``stop_time`` and
-    ``step_size`` in s, ``components``). Raises :class:`UserError` (bad input, named)."""
+def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None = None) -> dict:
+    """Write the single-system archive ``out`` (a ``.ssp`` path) for the run ``spec``: its
+    variant with its scenario and overrides (``comp.param=value``, as ``iwm-cosim run --set``)
+    applied. Returns a summary (``out``, ``variant``, ``scenario``, ``overrides``, ``stop_time``
+    and ``step_size`` in s, ``components``). Raises :class:`UserError` (bad input, named)."""
     from orchestrator.core.pack import write_zip
     from orchestrator.core.ssp.read import read_system, validate_ssp
 
@@ -73,8 +65,7 @@ def export(
         raise UserError(f"--out {out}: the exported archive must be a .ssp file")
     if out.is_dir():
         raise UserError(f"--out {out}: is a folder, give the .ssp file to write")
-    ssp = default_ssp() if ssp is None else ssp
-    with prepared(ssp, variant=variant, scenario=scenario, overrides=overrides) as prep:
+    with prepared(spec) as prep:
         system, ex = prep.system, prep.execution
         members: dict[str, bytes] = {}
         comps, fmpy_params = [], []
@@ -128,8 +119,8 @@ def export(
             for k in system.connections
         ]
         what = ", ".join(
-            [f"variant {prep.variant}", f"scenario {scenario or '(the vehicle defaults)'}"]
-            + [f"--set {o}" for o in overrides]
+            [f"variant {prep.variant}", f"scenario {spec.scenario or '(the SSD defaults)'}"]
+            + [f"--set {o}" for o in spec.overrides]
         )
         members[f"{EXPORT_VARIANT}.ssd"] = ssd_xml(
             EXPORT_VARIANT,
@@ -147,8 +138,8 @@ def export(
         summary = {
             "out": str(out),
             "variant": prep.variant,
-            "scenario": scenario,
-            "overrides": list(overrides),
+            "scenario": spec.scenario,
+            "overrides": list(spec.overrides),
             "stop_time": prep.stop_time,
             "step_size": ex.step_size,
             "components": [c.name for c in system.components],

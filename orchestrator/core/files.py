@@ -16,6 +16,8 @@ from pathlib import Path
 from orchestrator.core.errors import UserError
 
 __all__ = [
+    "out_dir",
+    "save_json",
     "MAX_TEXT_BYTES",
     "regular_file",
     "read_limited",
@@ -133,3 +135,26 @@ def check_tmpdir() -> Path:
     if not os.access(folder, os.W_OK | os.X_OK):
         raise UserError(f"{label} {folder}: not writable; set TMPDIR to a writable folder")
     return Path(folder)
+
+
+def out_dir(path: str | Path) -> Path:
+    """``path`` created and checked writable, before anything runs: an unusable folder is bad
+    input, not a finished run's results thrown away."""
+    out = utf8_path(path, "--out")  # else pyarrow and the JSON would fail once the run is done
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
+            pass
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
+    return out
+
+
+def save_json(path: Path, obj) -> None:
+    """``obj`` as standard JSON in ``path``, atomically (:func:`orchestrator.core.jsonio.write_json`)."""
+    from orchestrator.core.jsonio import write_json
+
+    try:
+        write_json(path, obj)
+    except OSError as exc:
+        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None

@@ -1,12 +1,12 @@
-"""``run(..., isolated=True)``: one run in a child process.
+"""``simulate(spec, isolated=True)``: one run in a child process.
 
 Why: a crash in an FMU's native code takes its host process with it, and the FMUs' Python
 code stays in the ``sys.modules`` of the process that loaded them. Run in a child, the FMUs
 never load in the caller's process: the child (a fresh Python interpreter, so it shares no
-state with the caller, notebooks included) sends the :class:`~orchestrator.study.scenario_run.RunResult` back
+state with the caller, notebooks included) sends the :class:`~orchestrator.core.simulation.RunResult` back
 through a pipe and exits.
 
-What comes back is what :func:`~orchestrator.study.scenario_run.run` gives in-process: the same
+What comes back is what :func:`~orchestrator.core.simulation.simulate` gives in-process: the same
 ``RunResult`` (a failed simulation too), the same :class:`~orchestrator.core.errors.UserError` for
 bad input, :class:`~orchestrator.core.errors.RunInterrupted` with the partial result for Ctrl-C.
 A child that dies without a result (a crash in native code, killed) raises a
@@ -45,20 +45,19 @@ def _read_exact(f, n: int) -> bytes | None:
 
 def _child_main() -> None:
     """The child process (``python -c ...``, argument: the result pipe's descriptor): reads
-    ``(ssp, kwargs, with_progress)`` from stdin, runs, sends the outcome and returns."""
+    ``(spec, with_progress)`` from stdin, runs, sends the outcome and returns."""
     import faulthandler
 
     from orchestrator.core.interrupts import deferred
-    from orchestrator.study.scenario_run import run
+    from orchestrator.core.simulation import simulate
 
     faulthandler.enable()  # a crash in native code says so on the child's stderr
     fd = int(sys.argv[1])
-    ssp, kwargs, with_progress = pickle.load(sys.stdin.buffer)
-    if with_progress:
-        kwargs["progress"] = lambda k, n, t: _send(fd, ("progress", k, n, t))
+    spec, with_progress = pickle.load(sys.stdin.buffer)
+    progress = (lambda k, n, t: _send(fd, ("progress", k, n, t))) if with_progress else None
     try:
         with deferred():  # the caller's Ctrl-C, passed on, is acted on between steps
-            message = ("result", run(ssp, **kwargs))
+            message = ("result", simulate(spec, progress=progress))
     except RunInterrupted as exc:
         message = ("interrupted", exc.result)
     except BaseException as exc:  # noqa: BLE001 - bad input and everything else go back to the caller
@@ -89,8 +88,8 @@ def _died(proc: subprocess.Popen) -> SimulationError:
     )
 
 
-def run_isolated(ssp, kwargs: dict, progress=None):
-    """:func:`orchestrator.study.scenario_run.run` ``(ssp, **kwargs)`` in a child process (module
+def run_isolated(spec, progress=None):
+    """:func:`orchestrator.core.simulation.simulate` ``(spec)`` in a child process (module
     docstring); ``progress(k, n, t)`` is called here, with the child's progress.
 
     The child is a fresh ``python`` started with :mod:`subprocess` (not multiprocessing, whose
@@ -118,7 +117,7 @@ def run_isolated(ssp, kwargs: dict, progress=None):
     message = None
     with os.fdopen(read_fd, "rb") as reader:
         try:
-            proc.stdin.write(pickle.dumps((ssp, dict(kwargs), progress is not None)))
+            proc.stdin.write(pickle.dumps((spec, progress is not None)))
             proc.stdin.close()
         except BrokenPipeError:
             pass  # the child died at once: reported below

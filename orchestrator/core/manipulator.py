@@ -1,18 +1,15 @@
 """Overrides applied to an :class:`~orchestrator.core.execution.Execution` before it initializes:
-parameter values (``--set comp.param=value``), inputs held at a constant, and the EMC switch.
+parameter values (``--set comp.param=value``) and inputs held at a constant. (A study adds
+its own: the paper's EMC switch is :class:`orchestrator.study.coupling.NoEmc`.)
 
 A manipulator has one method, ``apply(execution)``.
 """
 
 from __future__ import annotations
 
-import re
-
 from orchestrator.core.errors import UserError
 
-__all__ = ["SetValues", "HoldInputs", "NoEmc", "ZohCoupling", "parse_assignment", "apply_all", "EMC_INPUT"]
-
-EMC_INPUT = re.compile(r"(f|k|k1|k2|k3)_uef_(fl|fr|rl|rr)")
+__all__ = ["SetValues", "HoldInputs", "parse_assignment", "apply_all"]
 
 
 def parse_assignment(text: str) -> tuple[str, str, str]:
@@ -47,45 +44,6 @@ class HoldInputs:
         for target, value in self.values.items():
             comp, _, name = target.partition(".")
             execution.hold(comp, name, value, self.origin)
-
-
-class NoEmc:
-    """The paper's "without UEF": the UEF is fed back as zero. Every ``f_uef_<c>``, ``k_uef_<c>``
-    and ``k1_uef_<c>``..``k3_uef_<c>`` input of ``vehicle`` and of ``controller`` (if present) is
-    held at 0 (so the vehicle's UEF law is exactly zero whatever ``ecc_uef_<c>`` is); the UEF
-    FMUs still run, so the UEF is computed from the road-induced eccentricity and recorded."""
-
-    components = ("vehicle", "controller")
-
-    def targets(self, execution) -> list[str]:
-        return [
-            f"{comp}.{name}"
-            for comp in self.components
-            if comp in execution.fmus
-            for name in execution.inputs(comp)
-            if EMC_INPUT.fullmatch(name)
-        ]
-
-    def apply(self, execution) -> None:
-        targets = self.targets(execution)
-        if not any(t.startswith("vehicle.") for t in targets):
-            raise UserError("--no-emc: the system has no vehicle with f_uef_<c>/k_uef_<c> inputs")
-        HoldInputs(dict.fromkeys(targets, 0.0), origin="--no-emc").apply(execution)
-
-
-class ZohCoupling:
-    """The plain zero-order-hold coupling: the vehicle's ``k_uef_<c>`` inputs held at 0, so the
-    UEF is constant over each macro step instead of following ``stiffness·(ecc − ecc_k)``. What a
-    tool that ignores ``k_uef`` does; the convergence study compares it with the default."""
-
-    def apply(self, execution) -> None:
-        if "vehicle" not in execution.fmus:
-            raise UserError("--coupling zoh: the system has no vehicle component")
-        stiff = ("k_uef_", "k1_uef_", "k2_uef_", "k3_uef_")
-        targets = [f"vehicle.{n}" for n in execution.inputs("vehicle") if n.startswith(stiff)]
-        if not targets:
-            raise UserError("--coupling zoh: the vehicle has no k_uef_<c> inputs")
-        HoldInputs(dict.fromkeys(targets, 0.0), origin="zoh coupling").apply(execution)
 
 
 def apply_all(execution, manipulators) -> None:

@@ -27,7 +27,7 @@ from orchestrator.core.files import atomic_path, read_limited, regular_file, wri
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
 
-__all__ = ["Observer", "write_parquet", "write_csv", "read_recording", "UNITS_KEY"]
+__all__ = ["Observer", "write_parquet", "write_csv", "read_recording", "UNITS_KEY", "analysis_window"]
 
 UNITS_KEY = "units"
 MAX_RECORDING_BYTES = 4 * 2**30  # far above any run of ours (10 s at 1 ms: a few MB)
@@ -183,3 +183,32 @@ def read_recording(path: str | Path) -> pd.DataFrame:
     units = path.with_suffix(".units.json")
     df.attrs[UNITS_KEY] = json.loads(read_limited(units, str(units))) if units.exists() else {}
     return df
+
+
+def analysis_window(
+    df: pd.DataFrame, scenario_window: tuple[float, float] | None
+) -> tuple[tuple[float, float] | None, str | None]:
+    """The window (s) the metrics of recording ``df`` use, and a note where it is not
+    ``scenario_window`` (the scenario's RMS window; ``None``: no scenario, the whole recording).
+
+    The window is ``None`` (no metrics) when nothing was recorded or when the recording ends
+    before the scenario's window opens."""
+    if len(df.index) == 0:
+        return None, "nothing was recorded: no metrics"
+    lo, hi = float(df.index[0]), float(df.index[-1])
+    if scenario_window is None:
+        return (lo, hi), None
+    a, b = float(scenario_window[0]), float(scenario_window[1])
+    t0, t1 = max(lo, a), min(hi, b)
+    if not t0 < t1:
+        return None, (
+            f"the run ({lo:g}-{hi:g} s) ends before the scenario's RMS window ({a:g}-{b:g} s) opens: "
+            "no metrics"
+        )
+    tol = 1e-9 * max(1.0, abs(b))
+    if t0 > a + tol or t1 < b - tol:
+        return (t0, t1), (
+            f"metrics over {t0:g}-{t1:g} s, the part of the scenario's RMS window ({a:g}-{b:g} s) "
+            "that the run covers"
+        )
+    return (t0, t1), None

@@ -57,6 +57,8 @@ from pathlib import Path
 
 from orchestrator.core.errors import UserError, one_line
 from orchestrator.core.files import atomic_path, read_limited
+from orchestrator.core.manipulator import SetValues
+from orchestrator.core.simulation import RunSpec, prepared, simulate
 
 __all__ = [
     "MAX_RUNS",
@@ -67,6 +69,7 @@ __all__ = [
     "points",
     "iter_points",
     "local_workers",
+    "point_run",
     "run_point",
     "check_spec",
     "row",
@@ -77,29 +80,31 @@ __all__ = [
 MAX_RUNS = 100_000  # runs (points × scenarios × emc values) in one sweep
 _IN_FLIGHT_PER_THREAD = 2  # runs handed to Dask at a time, per worker thread
 
-_KEYS = {"ssp", "variant", "scenario", "stop_time", "step", "emc", "set", "grid", "points"}
+_KEYS = {"ssp", "variant", "stop_time", "step", "set", "grid", "points"}  # and the spec class's sweep_axes
 
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """A parsed SPEC (see the module docstring)."""
+    """A parsed SPEC (see the module docstring): the swept parameters, the run every point
+    starts from, and the values of the run's :attr:`~RunSpec.sweep_axes` that every point is run
+    with (an axis not listed: the run's own value)."""
 
     path: str
     grid: dict[str, list]  # name -> values; with ``design`` the values of every point, in order
-    ssp: str | None = None  # None: orchestrator.study.scenario_run.default_ssp()
-    variant: str | None = None
-    scenarios: tuple[str | None, ...] = (None,)  # None: the SSD's default scenario
     design: bool = False  # True: ``grid`` lists points (``[[points]]``), not axes of a product
-    stop_time: float | None = None
-    step: float | None = None
-    emc: tuple[bool, ...] = (True,)
-    fixed: tuple[str, ...] = field(default=())
+    run: RunSpec = field(default_factory=RunSpec)  # ssp, variant, stop time, step, fixed overrides
+    axes: dict[str, tuple] = field(default_factory=dict)  # e.g. {"scenario": ("const_5", "const_20")}
+
+    def axis(self, name: str) -> tuple:
+        """The values of axis ``name`` every point is run with."""
+        return self.axes.get(name, (getattr(self.run, name),))
 
 
-def read_spec(path: str | Path) -> SweepSpec:
-    """Parse and check a SPEC file; errors name the file and the entry. A SPEC that is not a
-    regular file of bounded size, is nested too deeply, or has more than :data:`MAX_RUNS` runs
-    is a :class:`UserError` too."""
+def read_spec(path: str | Path, run: type[RunSpec] = RunSpec) -> SweepSpec:
+    """Parse and check a SPEC file whose runs are ``run`` specifications (a
+    :class:`~orchestrator.core.simulation.RunSpec` class); errors name the file and the entry.
+    A SPEC that is not a regular file of bounded size, is nested too deeply, or has more than
+    :data:`MAX_RUNS` runs is a :class:`UserError` too."""
     p = Path(path)
     text = read_limited(p, f"sweep spec {p}")  # a device, a FIFO or a runaway file: refused by name
     kind = "JSON" if p.suffix.lower() == ".json" else "TOML"
@@ -111,14 +116,11 @@ def read_spec(path: str | Path) -> SweepSpec:
         raise UserError(f"sweep spec {p}: not valid {kind}: {exc}") from None
     if not isinstance(data, dict):
         raise UserError(f"sweep spec {p}: the top level must be a table")
-    unknown = sorted(set(data) - _KEYS)
+    keys = _KEYS | set(run.sweep_axes)
+    unknown = sorted(set(data) - keys)
     if unknown:
-        raise UserError(f"sweep spec {p}: unknown key(s) {unknown}; allowed: {sorted(_KEYS)}")
+        raise UserError(f"sweep spec {p}: unknown key(s) {unknown}; allowed: {sorted(keys)}")
     grid = _swept(p, data)
-    emc = data.get("emc", True)
-    emc = tuple(emc) if isinstance(emc, list) else (emc,)
-    if not emc or not all(isinstance(e, bool) for e in emc):
-        raise UserError(f"sweep spec {p}: emc must be true, false or a list of them")
     fixed = data.get("set", [])
     if not isinstance(fixed, list) or not all(isinstance(s, str) for s in fixed):
         raise UserError(f"sweep spec {p}: set must be a list of 'component.parameter=value' strings")
@@ -129,33 +131,38 @@ def read_spec(path: str | Path) -> SweepSpec:
     for key in ("ssp", "variant"):
         if key in data and not isinstance(data[key], str):
             raise UserError(f"sweep spec {p}: {key} must be a string")
-    scenarios = data.get("scenario")
-    scenarios = tuple(scenarios) if isinstance(scenarios, list) else (scenarios,)
-    if not scenarios or not all(s is None or isinstance(s, str) for s in scenarios):
-        raise UserError(f"sweep spec {p}: scenario must be a name or a non-empty list of names")
-    if len(set(scenarios)) != len(scenarios):
-        raise UserError(f"sweep spec {p}: scenario lists {list(scenarios)} with a repeat")
-    ssp = data.get("ssp")
-    if ssp is None:
-        from orchestrator.study.scenario_run import default_ssp
-
-        ssp = str(default_ssp())
+    try:
+        base = run(variant=data.get("variant"), stop_time=data.get("stop_time"), step_size=data.get("step"))
+        base = base.replace(overrides=tuple(fixed))
+        axes = {name: _axis(p, base, name, data[name]) for name in run.sweep_axes if name in data}
+        ssp = data.get("ssp")
+        ssp = str(base.default_ssp()) if ssp is None else ssp
+    except UserError as exc:
+        raise UserError(f"sweep spec {p}: {exc}") from None
     if not Path(ssp).is_absolute() and not Path(ssp).exists() and (p.parent / ssp).exists():
         ssp = str(p.parent / ssp)  # relative to the spec when it is not relative to the cwd
     spec = SweepSpec(
         path=str(p),
         grid={k: list(v) for k, v in grid.items()},
-        ssp=ssp,
-        variant=data.get("variant"),
-        scenarios=scenarios,
         design="points" in data,
-        stop_time=data.get("stop_time"),
-        step=data.get("step"),
-        emc=emc,
-        fixed=tuple(fixed),
+        run=base.replace(ssp=ssp),
+        axes=axes,
     )
     check_runs(spec)
     return spec
+
+
+def _axis(p: Path, base: RunSpec, name: str, value) -> tuple:
+    """The values of axis ``name`` (one value or a non-empty list without repeats), each checked
+    as the run's field."""
+    values = tuple(value) if isinstance(value, list) else (value,)
+    if not values:
+        raise UserError(f"{name} must be a value or a non-empty list of them")
+    if len(set(map(repr, values))) != len(values):
+        raise UserError(f"{name} lists {list(values)} with a repeat")
+    for v in values:
+        base.replace(**{name: v})
+    return values
 
 
 def _swept(p: Path, data: dict) -> dict[str, list]:
@@ -205,18 +212,21 @@ def _combos(spec: SweepSpec) -> int:
 
 
 def count_runs(spec: SweepSpec) -> int:
-    """How many runs ``spec`` makes (points × scenarios × ``emc`` values), without listing them."""
-    return _combos(spec) * len(spec.scenarios) * len(spec.emc)
+    """How many runs ``spec`` makes (points × the values of each axis), without listing them."""
+    return _combos(spec) * math.prod(len(spec.axis(n)) for n in spec.run.sweep_axes)
 
 
 def check_runs(spec: SweepSpec) -> int:
     """:func:`count_runs`, or a :class:`UserError` naming the spec when it is above :data:`MAX_RUNS`."""
     n = count_runs(spec)
     if n > MAX_RUNS:
+        per_axis = " × ".join(
+            f"{len(spec.axis(a))} {a}(s)" if a == "scenario" else f"{len(spec.axis(a))} {a} value(s)"
+            for a in reversed(spec.run.sweep_axes)
+        )
         raise UserError(
-            f"sweep spec {spec.path}: {n} runs ({_combos(spec)} points × {len(spec.scenarios)} "
-            f"scenario(s) × {len(spec.emc)} emc value(s)), more than the {MAX_RUNS} allowed: "
-            "split it into several sweeps"
+            f"sweep spec {spec.path}: {n} runs ({_combos(spec)} points × {per_axis}), more than the "
+            f"{MAX_RUNS} allowed: split it into several sweeps"
         )
     return n
 
@@ -224,19 +234,20 @@ def check_runs(spec: SweepSpec) -> int:
 def iter_points(spec: SweepSpec) -> Iterator[dict]:
     """The runs of :func:`points`, one at a time, in the same order (nothing listed up front)."""
     names = list(spec.grid)
-    for emc in spec.emc:
-        for scenario in spec.scenarios:
-            if spec.design:
-                combos = zip(*(spec.grid[n] for n in names), strict=True)
-            else:
-                combos = itertools.product(*(spec.grid[n] for n in names))
-            for combo in combos:
-                yield {"emc": emc, "scenario": scenario, "values": dict(zip(names, combo, strict=True))}
+    axes = spec.run.sweep_axes
+    for settings in itertools.product(*(spec.axis(a) for a in axes)):
+        if spec.design:
+            combos = zip(*(spec.grid[n] for n in names), strict=True)
+        else:
+            combos = itertools.product(*(spec.grid[n] for n in names))
+        for combo in combos:
+            yield {**dict(zip(axes, settings, strict=True)), "values": dict(zip(names, combo, strict=True))}
 
 
 def points(spec: SweepSpec) -> list[dict]:
-    """The runs in order: ``{"emc": bool, "scenario": name or None, "values": {name: value}}``
-    (at most :data:`MAX_RUNS`: :func:`check_runs` first)."""
+    """The runs in order: ``{<axis>: value, ..., "values": {name: value}}``, the axes outermost
+    first (e.g. ``{"emc": bool, "scenario": name or None, "values": ...}``; at most
+    :data:`MAX_RUNS`: :func:`check_runs` first)."""
     check_runs(spec)
     return list(iter_points(spec))
 
@@ -266,29 +277,25 @@ def local_workers(requested: int, runs: int) -> tuple[int, str | None]:
     )
 
 
+def point_run(spec: SweepSpec, point: dict) -> RunSpec:
+    """The run of ``point``: the spec's run with the point's axis values, and its swept values
+    as overrides after the fixed ones."""
+    axes = {a: point[a] for a in spec.run.sweep_axes if a in point}
+    return spec.run.replace(**axes, overrides=spec.run.overrides + tuple(_overrides(point)))
+
+
 def run_point(spec: SweepSpec, point: dict, tmpdir: str | None = None) -> dict:
     """One point (on a worker): the run's status, error and metrics (no recording). Never raises:
     bad input is status ``error``, any other exception ``failed`` with its type and message.
 
     ``tmpdir``: the worker process's temporary folder from now on (the sweep's scratch folder on
     a local cluster, removed with it: what a killed worker leaves goes with it)."""
-    from orchestrator.study.scenario_run import run
-
     if tmpdir is not None and tempfile.tempdir != tmpdir:
         os.makedirs(tmpdir, exist_ok=True)
         tempfile.tempdir = tmpdir
-    overrides = list(spec.fixed) + _overrides(point)
     try:
         _share_extractions()
-        r = run(
-            spec.ssp,
-            variant=spec.variant,
-            scenario=point["scenario"],
-            overrides=overrides,
-            stop_time=spec.stop_time,
-            step_size=spec.step,
-            emc=point["emc"],
-        )
+        r = simulate(point_run(spec, point))
     except UserError as exc:
         return {"status": "error", "error": one_line(exc), "metrics": {}}
     except Exception as exc:  # noqa: BLE001 - one point's failure must not end the sweep
@@ -337,34 +344,20 @@ def check_spec(spec: SweepSpec) -> None:
     """What every point shares, checked before any worker starts (a :class:`UserError` naming it):
     the SSP, variant and scenario, the fixed overrides, the stop time and step, and every grid
     value's name and type. Reads the SSP and its FMUs; instantiates nothing."""
-    from orchestrator.core.manipulator import SetValues
-    from orchestrator.study.scenario_run import prepared
-
-    for scenario in spec.scenarios:
-        with prepared(
-            spec.ssp,
-            variant=spec.variant,
-            scenario=scenario,
-            overrides=list(spec.fixed),
-            stop_time=spec.stop_time,
-            step_size=spec.step,
-        ) as prep:
+    for scenario in spec.axis("scenario"):
+        with prepared(spec.run.replace(scenario=scenario)) as prep:
             prep.require_window(f"sweep spec {spec.path}" + (f", scenario {scenario}" if scenario else ""))
             for name, values in spec.grid.items():
                 SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
 
 
 def row(point: dict, result: dict | None) -> dict:
-    """The results-table row of ``point``: its swept values, ``emc``, ``scenario`` (empty: the
-    SSD's default), ``status``, the metrics and,
-    for a point that did not succeed, ``error``. ``None``: not finished (status ``pending``)."""
+    """The results-table row of ``point``: its swept values, its axis values (``scenario``
+    empty: the SSD's default), ``status``, the metrics and, for a point that did not succeed,
+    ``error``. ``None``: not finished (status ``pending``)."""
     res = result or {"status": "pending", "metrics": {}}
-    out = {
-        **point["values"],
-        "emc": point["emc"],
-        "scenario": point["scenario"] or "",
-        "status": res["status"],
-    }
+    axes = {k: ("" if k == "scenario" and v is None else v) for k, v in point.items() if k != "values"}
+    out = {**point["values"], **axes, "status": res["status"]}
     out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})
     if res.get("window"):
         out["window_start"], out["window_end"] = (float(t) for t in res["window"])
@@ -392,11 +385,9 @@ class _Log:
     the log with it, once per new column. ``rows``: the finished rows by index, in the order they
     finished (the sweep's own dict, not a copy)."""
 
-    def __init__(self, path: Path, names: list[str], rows: dict[int, dict]):
-        from orchestrator.study.metrics import METRIC_UNITS
-
+    def __init__(self, path: Path, names: list[str], run: RunSpec, rows: dict[int, dict]):
         self.path = path
-        self.columns = [*names, "emc", "scenario", "status", *METRIC_UNITS]
+        self.columns = [*names, *run.sweep_axes, "status", *run.metric_units]
         self.columns += ["window_start", "window_end", "window_note", "error", "run"]
         self.rows = rows
         self._rewrite()
@@ -530,7 +521,7 @@ def sweep(
                 write_csv(out_csv, table(unfinished))
 
     _quiet_dask_logs()
-    log = _Log(out_csv, list(spec.grid), rows) if out_csv is not None else None
+    log = _Log(out_csv, list(spec.grid), spec.run, rows) if out_csv is not None else None
     cluster = None
     scratch = tempfile.TemporaryDirectory(prefix="iwm_dask_")  # instead of ./dask-scratch-space
     # the workers' own temporary folder: what a worker killed mid-run leaves goes with the scratch

@@ -3,7 +3,7 @@
 An SSP (archive, folder or ``.ssd``): every SSD and SSV against the SSP 1.0 schemas, every variant
 resolved against its FMUs (connectors, types, units across connections, algebraic loops, step
 sizes), every FMU it uses checked like a single FMU, and every scenario parameter set applied to
-the vehicle FMU as a run would apply it. An FMU: every member readable, the binary for this
+its component as a run would apply it. An FMU: every member readable, the binary for this
 platform, and fmpy's own validation.
 
 fmpy's findings that the orchestrator does not rely on are warnings, not errors: a stock
@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from orchestrator.core.errors import UserError, one_line
+from orchestrator.core.simulation import RunSpec
 from orchestrator.core.slave import TOLERATED
 
 __all__ = ["Report", "TOLERATED", "validate", "fmu_problems"]
@@ -79,15 +80,10 @@ def _validate_fmu(path: str, report: Report) -> None:
     report.warnings += warnings
 
 
-def _validate_ssp(path: str, report: Report) -> None:
+def _validate_ssp(path: str, report: Report, spec: RunSpec) -> None:
     from orchestrator.core.execution import Execution
+    from orchestrator.core.ssp.parameter_sets import list_scenarios, scenario_binding
     from orchestrator.core.ssp.read import open_ssp, read_system, validate_ssp, variants
-    from orchestrator.study.scenarios import (
-        SCENARIO_COMPONENT,
-        list_scenarios,
-        scenario_binding,
-        vehicle_scenario,
-    )
 
     report.checked += validate_ssp(path)
     archive, _ = open_ssp(path)
@@ -106,27 +102,30 @@ def _validate_ssp(path: str, report: Report) -> None:
                         report.errors += errors
                         report.warnings += warnings
                         report.checked.append(archive.label(comp.source))
-                if scenarios_checked or SCENARIO_COMPONENT not in ex.fmus:
+                comp = spec.scenario_component
+                if scenarios_checked or comp not in ex.fmus:
                     continue
-                # every scenario set against the vehicle FMU: names, types, values, meaning
+                # every scenario set against its component: names, types, values, meaning
                 for name in list_scenarios(archive):
                     binding = scenario_binding(archive, name)
-                    ex.add_parameters(binding, SCENARIO_COMPONENT)
+                    ex.add_parameters(binding, comp)
                     try:
-                        vehicle_scenario(ex.parameter_values(SCENARIO_COMPONENT))
+                        spec.scenario_of(ex)
                     except UserError as exc:
                         raise UserError(f"{binding.origin}: {exc}") from None
                 scenarios_checked = True
 
 
-def validate(path: str | Path, *, strict: bool = False) -> Report:
-    """Validate one SSP or FMU (module docstring); never raises for bad input, the report says."""
+def validate(path: str | Path, *, strict: bool = False, spec: RunSpec | None = None) -> Report:
+    """Validate one SSP or FMU (module docstring); never raises for bad input, the report says.
+    ``spec``: the runs an SSP is for (a :class:`~orchestrator.core.simulation.RunSpec`): its
+    scenarios are applied to its ``scenario_component`` and checked by its ``scenario_of``."""
     report = Report(str(path))
     try:
         if str(path).lower().endswith(".fmu"):
             _validate_fmu(str(path), report)
         else:
-            _validate_ssp(str(path), report)
+            _validate_ssp(str(path), report, RunSpec() if spec is None else spec)
     except UserError as exc:
         report.errors.append(one_line(exc))
     if strict:

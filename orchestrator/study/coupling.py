@@ -1,5 +1,6 @@
-"""Checks of the UEF coupling's wiring in a prepared system: whether the vehicle gets the UEF at
-its own eccentricity at the step's start in the algorithm that will run (docs/design.md §5).
+"""The UEF coupling of a prepared system: the paper's EMC switch (:class:`NoEmc`), the plain
+zero-order hold (:class:`ZohCoupling`), and checks of the coupling's wiring: whether the vehicle
+gets the UEF at its own eccentricity at the step's start in the algorithm that will run (docs/design.md §5).
 
 The vehicle applies ``f_k + k_k·(ecc(t) − ecc_k)`` over a macro step, ``f_k`` and ``k_k`` the UEF's
 force and stiffness at its eccentricity ``ecc_k`` at the step's start. Gauss-Seidel and ordered
@@ -13,15 +14,58 @@ stiffest loop of the system, or re-expanded only linearly) and is worth a warnin
 from __future__ import annotations
 
 import logging
+import re
 
 from orchestrator.core.algorithm import ALGORITHMS
+from orchestrator.core.errors import UserError
+from orchestrator.core.manipulator import HoldInputs
 
-__all__ = ["coupling_warnings", "warn_coupling"]
+__all__ = ["EMC_INPUT", "NoEmc", "ZohCoupling", "coupling_warnings", "warn_coupling"]
 
 log = logging.getLogger("orchestrator.study.coupling")
 
 VEHICLE = "vehicle"
 MODE = "uef_linearisation"
+EMC_INPUT = re.compile(r"(f|k|k1|k2|k3)_uef_(fl|fr|rl|rr)")
+
+
+class NoEmc:
+    """The paper's "without UEF": the UEF is fed back as zero. Every ``f_uef_<c>``, ``k_uef_<c>``
+    and ``k1_uef_<c>``..``k3_uef_<c>`` input of ``vehicle`` and of ``controller`` (if present) is
+    held at 0 (so the vehicle's UEF law is exactly zero whatever ``ecc_uef_<c>`` is); the UEF
+    FMUs still run, so the UEF is computed from the road-induced eccentricity and recorded."""
+
+    components = ("vehicle", "controller")
+
+    def targets(self, execution) -> list[str]:
+        return [
+            f"{comp}.{name}"
+            for comp in self.components
+            if comp in execution.fmus
+            for name in execution.inputs(comp)
+            if EMC_INPUT.fullmatch(name)
+        ]
+
+    def apply(self, execution) -> None:
+        targets = self.targets(execution)
+        if not any(t.startswith("vehicle.") for t in targets):
+            raise UserError("--no-emc: the system has no vehicle with f_uef_<c>/k_uef_<c> inputs")
+        HoldInputs(dict.fromkeys(targets, 0.0), origin="--no-emc").apply(execution)
+
+
+class ZohCoupling:
+    """The plain zero-order-hold coupling: the vehicle's ``k_uef_<c>`` inputs held at 0, so the
+    UEF is constant over each macro step instead of following ``stiffness·(ecc − ecc_k)``. What a
+    tool that ignores ``k_uef`` does; the convergence study compares it with the default."""
+
+    def apply(self, execution) -> None:
+        if "vehicle" not in execution.fmus:
+            raise UserError("--coupling zoh: the system has no vehicle component")
+        stiff = ("k_uef_", "k1_uef_", "k2_uef_", "k3_uef_")
+        targets = [f"vehicle.{n}" for n in execution.inputs("vehicle") if n.startswith(stiff)]
+        if not targets:
+            raise UserError("--coupling zoh: the vehicle has no k_uef_<c> inputs")
+        HoldInputs(dict.fromkeys(targets, 0.0), origin="zoh coupling").apply(execution)
 
 
 def coupling_warnings(execution) -> list[str]:

@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from orchestrator.core.observer import analysis_window
+
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
 
@@ -79,35 +81,6 @@ def default_signals(execution) -> list[str]:
         if fmu is not None and name in fmu.variables:
             out.append(sig)
     return out
-
-
-def analysis_window(
-    df: pd.DataFrame, scenario_window: tuple[float, float] | None
-) -> tuple[tuple[float, float] | None, str | None]:
-    """The window (s) the metrics of recording ``df`` use, and a note where it is not
-    ``scenario_window`` (the scenario's RMS window; ``None``: no scenario, the whole recording).
-
-    The window is ``None`` (no metrics) when nothing was recorded or when the recording ends
-    before the scenario's window opens."""
-    if len(df.index) == 0:
-        return None, "nothing was recorded: no metrics"
-    lo, hi = float(df.index[0]), float(df.index[-1])
-    if scenario_window is None:
-        return (lo, hi), None
-    a, b = float(scenario_window[0]), float(scenario_window[1])
-    t0, t1 = max(lo, a), min(hi, b)
-    if not t0 < t1:
-        return None, (
-            f"the run ({lo:g}-{hi:g} s) ends before the scenario's RMS window ({a:g}-{b:g} s) opens: "
-            "no metrics"
-        )
-    tol = 1e-9 * max(1.0, abs(b))
-    if t0 > a + tol or t1 < b - tol:
-        return (t0, t1), (
-            f"metrics over {t0:g}-{t1:g} s, the part of the scenario's RMS window ({a:g}-{b:g} s) "
-            "that the run covers"
-        )
-    return (t0, t1), None
 
 
 def rms(x) -> float:

@@ -4,36 +4,12 @@ there can be trusted (``metrics.json`` last and atomically). Every error is a
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 from orchestrator.core.errors import UserError
-from orchestrator.core.files import utf8_path, write_atomic
+from orchestrator.core.files import save_json, write_atomic
 
-__all__ = ["out_dir", "save_json", "write_run", "write_convergence"]
-
-
-def out_dir(path: str | Path) -> Path:
-    """``path`` created and checked writable, before anything runs: an unusable folder is bad
-    input, not a finished run's results thrown away."""
-    out = utf8_path(path, "--out")  # else pyarrow and the JSON would fail once the run is done
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".iwm_write_check_"):
-            pass
-    except OSError as exc:
-        raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
-    return out
-
-
-def save_json(path: Path, obj) -> None:
-    """``obj`` as standard JSON in ``path``, atomically (:func:`orchestrator.core.jsonio.write_json`)."""
-    from orchestrator.core.jsonio import write_json
-
-    try:
-        write_json(path, obj)
-    except OSError as exc:
-        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None
+__all__ = ["write_run", "write_convergence"]
 
 
 def write_run(out: Path, result, summary: dict) -> None:

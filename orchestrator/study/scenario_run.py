@@ -1,30 +1,28 @@
-"""One run of a scenario: :func:`run`, its :class:`RunResult`, and :func:`prepared`, the set-up
-it shares with the convergence study and sweeps.
+"""The paper study's runs: :class:`ScenarioRun`, what one run of a scenario of one SSP variant
+is, and :func:`run`, the Python API (``iwm-cosim run`` makes the same).
 
-:func:`run` is the whole chain: read the SSP, build the execution, apply the scenario, overrides
-and the EMC switch, record, compute the metrics. A failed simulation does not raise: the result
-has ``status == 'failed'``, the message, and what was recorded until the failure.
+A :class:`ScenarioRun` is a :class:`~orchestrator.core.simulation.RunSpec` that knows the
+vehicle: its scenario parameters (the stop time and RMS window), the EMC switch and the UEF
+coupling, the default recording and the six metrics (:mod:`orchestrator.study.metrics`).
+:func:`orchestrator.core.simulation.simulate` runs it. A failed simulation does not raise: the
+result has ``status == 'failed'``, the message, and what was recorded until the failure.
 """
 
 from __future__ import annotations
 
 import os
-import time
 from collections.abc import Callable
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
-from orchestrator.core.errors import RunInterrupted, SimulationError, UserError
+from orchestrator.core import simulation
+from orchestrator.core.errors import UserError
 from orchestrator.core.execution import Execution
-from orchestrator.core.jsonio import jsonable
-from orchestrator.core.manipulator import NoEmc, SetValues, ZohCoupling
-from orchestrator.core.observer import Observer
-from orchestrator.core.ssp.read import SspArchive, open_ssp, read_system
+from orchestrator.core.simulation import Prepared, RunResult, RunSpec
 from orchestrator.study import metrics as met
-from orchestrator.study.coupling import warn_coupling
-from orchestrator.study.scenarios import SCENARIO_COMPONENT, scenario_binding, vehicle_scenario
+from orchestrator.study.coupling import NoEmc, ZohCoupling, warn_coupling
+from orchestrator.study.scenarios import SCENARIO_COMPONENT, vehicle_scenario
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
@@ -33,11 +31,13 @@ __all__ = [
     "DEFAULT_SSP",
     "SSP_ENV",
     "default_ssp",
-    "RunResult",
     "COUPLINGS",
+    "ScenarioRun",
+    "RunResult",
     "Prepared",
     "prepared",
     "run",
+    "sweep",
 ]
 
 DEFAULT_SSP = Path("build/ssp/IwmEv.ssp")  # where `make ssp` writes it, in the project folder
@@ -61,142 +61,64 @@ def default_ssp() -> Path:
     )
 
 
-@dataclass
-class RunResult:
-    """What :func:`run` returns. ``status`` is ``'ok'`` or ``'failed'`` (then ``error`` says why
-    and ``recording`` holds what was recorded until the failure); ``'interrupted'`` comes with
-    :class:`~orchestrator.core.errors.RunInterrupted`, which carries the result.
-
-    ``window`` (s) is what the metrics were computed over, ``scenario_window`` the scenario's RMS
-    window, and ``window_note`` says why the two differ (a run shorter than the scenario; no
-    metrics at all when it ends before the window opens), else ``None``."""
-
-    status: str
-    recording: pd.DataFrame
-    metrics: dict
-    window: tuple[float, float] | None
-    wall_s: float
-    steps: int
-    stop_time: float
-    step_size: float
-    algorithm: str
-    variant: str
-    scenario: str | None
-    emc: bool
-    order: list[str]
-    error: str | None = None
-    exception: SimulationError | None = field(default=None, repr=False)
-    scenario_window: tuple[float, float] | None = None
-    window_note: str | None = None
-
-    def summary(self) -> dict:
-        """The JSON-ready summary (``run --json``): standard JSON types only."""
-        out = {
-            "metrics": self.metrics,
-            "status": self.status,
-            "wall_s": round(self.wall_s, 6),
-            "steps": self.steps,
-            "variant": self.variant,
-            "scenario": self.scenario,
-            "emc": self.emc,
-            "algorithm": self.algorithm,
-            "step_size": self.step_size,
-            "stop_time": self.stop_time,
-            "window": self.window,
-            "scenario_window": self.scenario_window,
-            "window_note": self.window_note,
-            "order": self.order,
-        }
-        if self.error:
-            out["error"] = self.error
-        return jsonable(out)
-
-    def raise_for_status(self) -> RunResult:
-        if self.exception is not None:
-            raise self.exception
-        return self
-
-
-@dataclass
-class Prepared:
-    """A system set up for one scenario, not yet initialized (see :func:`prepared`)."""
-
-    archive: SspArchive
-    system: object
-    execution: Execution
-    variant: str
-    scenario: object  # fmus.models.scenario.Scenario, or None for a system without one
-    stop_time: float
-
-    def require_window(self, what: str) -> None:
-        """Refuse (a :class:`UserError` naming ``what``) a run that would end before the
-        scenario's RMS window opens: its metrics would not be the scenario's."""
-        if self.scenario is None:
-            return
-        a, b = self.scenario.analysis_window()
-        if self.stop_time <= a:
-            raise UserError(
-                f"{what}: stop time {self.stop_time:g} s ends before the scenario's RMS window "
-                f"({a:g}-{b:g} s) opens, so no metric would be the scenario's; give a stop time "
-                f"after {a:g} s"
-            )
-
-
 COUPLINGS = ("jacobian", "zoh")
 
 
-@contextmanager
-def prepared(
-    ssp: str | Path | None = None,
-    *,
-    variant: str | None = None,
-    scenario: str | None = None,
-    overrides: list[str] = (),
-    stop_time: float | None = None,
-    step_size: float | None = None,
-    algorithm: str = "gauss-seidel",
-    emc: bool = True,
-    coupling: str = "jacobian",
-    multiples: dict[str, int] | None = None,
-    batched: bool = True,
-):
-    """Read the SSP and set up an :class:`Execution` for one scenario (arguments as in
-    :func:`run`): bindings, scenario, ``--set`` overrides, the EMC switch and the coupling applied,
-    the stop time resolved. Yields a :class:`Prepared`; everything is closed on exit."""
-    ssp = default_ssp() if ssp is None else ssp
-    if coupling not in COUPLINGS:
-        raise UserError(f"unknown coupling {coupling!r}; choose one of {', '.join(COUPLINGS)}")
-    archive, variant = open_ssp(ssp, variant)
-    with archive:
-        system = read_system(archive, variant)
-        with Execution(
-            system, algorithm=algorithm, step_size=step_size, multiples=multiples, batched=batched
-        ) as ex:
-            if scenario is not None:
-                if SCENARIO_COMPONENT not in ex.fmus:
-                    raise UserError(
-                        f"{system.label}: scenario {scenario!r} needs a {SCENARIO_COMPONENT!r} component"
-                    )
-                ex.add_parameters(scenario_binding(archive, scenario), SCENARIO_COMPONENT)
-            SetValues(list(overrides)).apply(ex)
-            if not emc:
-                NoEmc().apply(ex)
-            if coupling == "zoh":
-                ZohCoupling().apply(ex)
-            warn_coupling(ex)
-            scen = (
-                vehicle_scenario(ex.parameter_values(SCENARIO_COMPONENT))
-                if SCENARIO_COMPONENT in ex.fmus
-                else None
-            )
-            if stop_time is None:
-                stop_time = scen.duration if scen is not None else system.stop_time
-            if stop_time is None:
-                raise UserError(f"{system.label}: no stop time (no DefaultExperiment stopTime); give one")
-            ex.steps_for(stop_time)  # a bad stop time is a user error before anything runs
-            if scen is not None:
-                _check_road(ex, scen, float(stop_time))
-            yield Prepared(archive, system, ex, variant, scen, float(stop_time))
+@dataclass(frozen=True)
+class ScenarioRun(RunSpec):
+    """One scenario of one SSP variant (the fields of :class:`RunSpec`, and):
+
+    Args:
+        ssp: as :class:`RunSpec`; default :func:`default_ssp`.
+        scenario: scenario name (``resources/scenarios/<name>.ssv``), applied to ``vehicle``.
+        signals: default :func:`orchestrator.study.metrics.default_signals`.
+        emc: ``False`` feeds the UEF back as zero (:class:`~orchestrator.study.coupling.NoEmc`).
+        coupling: ``'jacobian'`` (the UEF stiffness is used inside the vehicle's step) or
+            ``'zoh'`` (``k_uef`` held at 0: a plain zero-order hold of the UEF).
+    """
+
+    emc: bool = True
+    coupling: str = "jacobian"
+
+    scenario_component: ClassVar[str] = SCENARIO_COMPONENT
+    sweep_axes: ClassVar[tuple[str, ...]] = ("emc", "scenario")
+    metric_units: ClassVar[dict[str, str]] = met.METRIC_UNITS
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not isinstance(self.emc, bool):
+            raise UserError(f"emc: expected true or false, got {self.emc!r}")
+        if self.coupling not in COUPLINGS:
+            raise UserError(f"unknown coupling {self.coupling!r}; choose one of {', '.join(COUPLINGS)}")
+
+    def default_ssp(self) -> Path:
+        return default_ssp()
+
+    def configure(self, execution: Execution) -> None:
+        if not self.emc:
+            NoEmc().apply(execution)
+        if self.coupling == "zoh":
+            ZohCoupling().apply(execution)
+        warn_coupling(execution)
+
+    def scenario_of(self, execution: Execution):
+        if SCENARIO_COMPONENT not in execution.fmus:
+            return None
+        return vehicle_scenario(execution.parameter_values(SCENARIO_COMPONENT))
+
+    def check(self, execution: Execution, scenario, stop_time: float) -> None:
+        if scenario is not None:
+            _check_road(execution, scenario, stop_time)
+
+    def default_signals(self, execution: Execution) -> list[str]:
+        return met.default_signals(execution)
+
+    def metrics(self, recording: pd.DataFrame, window: tuple[float, float], scenario) -> dict:
+        fishhook = scenario is not None and scenario.kind == "fishhook"
+        return met.compute_metrics(recording, window, fishhook=fishhook)
+
+    def labels(self) -> dict:
+        return {"emc": self.emc}
 
 
 def _check_road(ex: Execution, scen, stop_time: float) -> None:
@@ -214,45 +136,31 @@ def _check_road(ex: Execution, scen, stop_time: float) -> None:
         )
 
 
+def prepared(ssp: str | Path | None = None, **options):
+    """:func:`orchestrator.core.simulation.prepared` of ``ScenarioRun(ssp, **options)``: the
+    system set up for one scenario, not yet initialized (a context manager yielding a
+    :class:`~orchestrator.core.simulation.Prepared`)."""
+    return simulation.prepared(ScenarioRun(ssp=ssp, **options))
+
+
 def run(
     ssp: str | Path | None = None,
     *,
-    variant: str | None = None,
-    scenario: str | None = None,
-    overrides: list[str] = (),
-    stop_time: float | None = None,
-    step_size: float | None = None,
-    algorithm: str = "gauss-seidel",
-    emc: bool = True,
-    coupling: str = "jacobian",
-    signals: list[str] | None = None,
-    interval: float | None = None,
-    multiples: dict[str, int] | None = None,
     progress: Callable[[int, int, float], None] | None = None,
-    batched: bool = True,
     isolated: bool = False,
+    **options,
 ) -> RunResult:
-    """Run one scenario of one SSP variant.
+    """Run one scenario of one SSP variant: ``ScenarioRun(ssp, **options)`` (its fields, all
+    keyword arguments: ``variant``, ``scenario``, ``overrides``, ``stop_time``, ``step_size``,
+    ``algorithm``, ``emc``, ``coupling``, ``signals``, ``interval``, ``multiples``, ``batched``;
+    an unknown one is a :class:`TypeError`) run by
+    :func:`orchestrator.core.simulation.simulate`.
 
     Args:
         ssp: ``.ssp`` archive, folder or ``.ssd`` file (default :func:`default_ssp`).
-        variant: SSD variant name (default ``SystemStructure``).
-        scenario: scenario name (``resources/scenarios/<name>.ssv``), applied to ``vehicle``.
-        overrides: ``comp.param=value`` strings (``--set``), applied last.
-        stop_time: s; default the scenario's duration, else the SSD's DefaultExperiment stop.
-        step_size: macro step in s (default: see :class:`~orchestrator.core.execution.Execution`).
-        algorithm: ``'gauss-seidel'``, ``'jacobi'`` or ``'jacobi-ordered'``
-            (:data:`orchestrator.core.algorithm.ALGORITHMS`).
-        emc: ``False`` feeds the UEF back as zero (:class:`~orchestrator.core.manipulator.NoEmc`).
-        coupling: ``'jacobian'`` (the UEF stiffness is used inside the vehicle's step) or
-            ``'zoh'`` (``k_uef`` held at 0: a plain zero-order hold of the UEF).
-        signals: what to record (default :func:`orchestrator.study.metrics.default_signals`).
-        interval: recording interval in s (default the macro step).
-        multiples: component -> step multiple.
         progress: ``progress(k, n, t)`` callback.
-        batched: ``False`` uses per-variable get/set (benchmark only).
-        isolated: run in a child process (:mod:`orchestrator.core.isolation`): the FMUs never load in
-            this one, so this process survives a crash in an FMU's native code (raised as
+        isolated: run in a child process (:mod:`orchestrator.core.isolation`): the FMUs never load
+            in this one, so this process survives a crash in an FMU's native code (raised as
             :class:`SimulationError`). Same result.
 
     Raises:
@@ -260,82 +168,13 @@ def run(
         RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
             was recorded.
     """
-    ssp = default_ssp() if ssp is None else ssp
-    if isolated:
-        from orchestrator.core.isolation import run_isolated
+    return simulation.simulate(ScenarioRun(ssp=ssp, **options), progress=progress, isolated=isolated)
 
-        kwargs = dict(
-            variant=variant,
-            scenario=scenario,
-            overrides=list(overrides),
-            stop_time=stop_time,
-            step_size=step_size,
-            algorithm=algorithm,
-            emc=emc,
-            coupling=coupling,
-            signals=signals,
-            interval=interval,
-            multiples=multiples,
-            batched=batched,
-        )
-        return run_isolated(ssp, kwargs, progress)
-    with prepared(
-        ssp,
-        variant=variant,
-        scenario=scenario,
-        overrides=overrides,
-        stop_time=stop_time,
-        step_size=step_size,
-        algorithm=algorithm,
-        emc=emc,
-        coupling=coupling,
-        multiples=multiples,
-        batched=batched,
-    ) as prep:
-        ex, scen, stop_time = prep.execution, prep.scenario, prep.stop_time
-        observer = Observer(signals, interval=interval, default=met.default_signals)
-        error, exc = None, None
-        start = time.perf_counter()
-        phase = getattr(progress, "phase", None)
-        if phase is not None:
-            phase(f"starting {len(ex.system.components)} FMU instances")
-        try:
-            ex.run(stop_time, observer=observer, progress=progress)
-            status = "ok"
-        except SimulationError as e:
-            status, error, exc = "failed", str(e), e
-            if "KeyboardInterrupt" in error:  # Ctrl-C or SIGTERM while an FMU's Python code ran
-                status = "interrupted"
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM in the master's own code
-            t = ex.time if ex.time is not None else ex.start_time
-            status, error = "interrupted", f"interrupted at t={t:.9g} s"
-            exc = SimulationError(error, time=t)
-        wall = time.perf_counter() - start
-        df = observer.to_dataframe()
-        scen_window = tuple(scen.analysis_window()) if scen is not None else None
-        window, note = met.analysis_window(df, scen_window)
-        fishhook = scen is not None and scen.kind == "fishhook"
-        ok = status == "ok" and window is not None
-        metrics = met.compute_metrics(df, window, fishhook=fishhook) if ok else {}
-        result = RunResult(
-            status=status,
-            recording=df,
-            metrics=metrics,
-            window=window,
-            wall_s=wall,
-            steps=ex.steps_done,
-            stop_time=float(stop_time),
-            step_size=ex.step_size,
-            algorithm=algorithm,
-            variant=prep.variant,
-            scenario=scenario,
-            emc=emc,
-            order=list(ex.order),
-            error=error,
-            exception=exc,
-            scenario_window=scen_window,
-            window_note=note,
-        )
-        if status == "interrupted":
-            raise RunInterrupted(result)
-        return result
+
+def sweep(spec: str | Path, **options) -> list[dict]:
+    """The parameter sweep of the SPEC file ``spec`` (:mod:`orchestrator.core.sweep`), each
+    point a :class:`ScenarioRun`; ``options`` as :func:`orchestrator.core.sweep.sweep`
+    (``scheduler``, ``workers``, ``progress``, ``out_csv``). Returns one row per run."""
+    from orchestrator.core import sweep as sweeps
+
+    return sweeps.sweep(sweeps.read_spec(spec, ScenarioRun), **options)
