@@ -12,10 +12,10 @@ from conftest import FMU_DIR, ROOT, built_fmu
 from lxml import etree
 
 from orchestrator.core.pack import pack
+from orchestrator.core.ssp.parameter_sets import list_scenarios
 from orchestrator.core.ssp.read import NS, SspArchive, read_system, validate_document, validate_ssp, variants
 from orchestrator.study import sspgen
 from orchestrator.study.scenario_run import run
-from orchestrator.study.scenarios import list_scenarios
 
 SOURCES = ROOT / "ssp"
 SHORT = 1.5  # s of const_20 per run: the RMS window (from 1 s) half a second long, ~2 s wall each
@@ -49,7 +49,7 @@ def test_paper_scenarios_are_parameter_sets_of_the_vehicle(archive):
     with SspArchive(archive) as a:
         names = list_scenarios(a)
         assert names == sorted(PAPER_SCENARIOS)
-        from orchestrator.study.scenarios import scenario_binding
+        from orchestrator.core.ssp.parameter_sets import scenario_binding
 
         for name in names:
             params = {p.name: p.value for p in scenario_binding(a, name).parameters}

@@ -56,7 +56,8 @@ def run_spec(args, **fixed):
 
 def cmd_run(args) -> int:
     from orchestrator.core.errors import RunInterrupted
-    from orchestrator.core.files import out_dir, save_json
+    from orchestrator.core.files import out_dir
+    from orchestrator.core.jsonio import save_json
     from orchestrator.core.progress import Progress
     from orchestrator.core.simulation import simulate
     from orchestrator.study.console import metric_lines, window_line
@@ -223,7 +224,8 @@ def cmd_paper(args) -> int:
 def cmd_sweep(args) -> int:
     import pandas as pd
 
-    from orchestrator.core.files import out_dir, save_json
+    from orchestrator.core.files import out_dir
+    from orchestrator.core.jsonio import save_json
     from orchestrator.core.sweep import count_runs, local_workers, read_spec, sweep
     from orchestrator.study.metrics import METRIC_UNITS
     from orchestrator.study.scenario_run import ScenarioRun

@@ -26,30 +26,12 @@ import numpy as np
 from orchestrator.core import algorithm as algo
 from orchestrator.core import interrupts
 from orchestrator.core.errors import SimulationError, UserError
-from orchestrator.core.slave import FmuFile, RealBuffer, Slave
+from orchestrator.core.slave import RealBuffer, Slave
 from orchestrator.core.ssp.read import Parameter, ParameterBinding, System
+from orchestrator.core.structure import SystemStructure
+from orchestrator.core.values import ParameterValue, coerce
 
 __all__ = ["Execution", "ExecutionState", "ParameterValue"]
-
-KINDS = {
-    "input": "input",
-    "output": "output",
-    "parameter": "parameter",
-    "calculatedParameter": "calculatedParameter",
-}
-
-
-class ParameterValue:
-    """A value to apply to ``component.variable`` in initialization mode; ``origin`` names where
-    it came from (an SSV file, ``--set ...``) in errors."""
-
-    __slots__ = ("component", "variable", "value", "origin")
-
-    def __init__(self, component: str, variable: str, value, origin: str):
-        self.component, self.variable, self.value, self.origin = component, variable, value, origin
-
-    def __repr__(self):
-        return f"ParameterValue({self.component}.{self.variable}={self.value!r} from {self.origin})"
 
 
 class _Unit:
@@ -181,23 +163,29 @@ class Execution:
         self.algorithm_name = algorithm
         self.batched = batched
         self.max_init_passes = max_init_passes
-        self._check_fmus = check  # FmuFile's model description checks (validate lists them itself)
         self._tmp = tempfile.TemporaryDirectory(prefix="iwm_exec_")
-        self.fmus: dict[str, FmuFile] = {}  # component name -> FMU file (shared per source)
         self.slaves: dict[str, Slave] = {}
         self.initialized = False
         self.closed = False
         self.time: float | None = None
         self.steps_done = 0
+        self.structure = None
         try:
-            self._load()
-            self._check_connections()
-            self.start_time = float(start_time if start_time is not None else system.start_time or 0.0)
-            self.step_size = self._choose_step(step_size)
-            self.multiples = self._choose_multiples(multiples or {})
+            self.structure = s = SystemStructure(
+                system,
+                Path(self._tmp.name),
+                algorithm=algorithm,
+                step_size=step_size,
+                start_time=start_time,
+                multiples=multiples,
+                check=check,
+            )
         except BaseException:
             self.close()
             raise
+        self.fmus, self.connections, self.links = s.fmus, s.connections, s.links
+        self.feedthrough, self.order = s.feedthrough, s.order
+        self.start_time, self.step_size, self.multiples = s.start_time, s.step_size, s.multiples
         self._values: dict[tuple[str, str], ParameterValue] = {}
         for comp in system.components:
             for b in comp.bindings:
@@ -205,163 +193,6 @@ class Execution:
         for b in system.bindings:
             self.add_parameters(b, None)
         self._held: dict[tuple[str, str], float] = {}
-
-    # -- static checks -------------------------------------------------------------------------
-    def _load(self) -> None:
-        by_source: dict[str, FmuFile] = {}
-        for comp in self.system.components:
-            if "." in comp.name:
-                raise UserError(f"{self.system.label}: component name {comp.name!r} must not contain '.'")
-            if comp.source not in by_source:
-                tmp = Path(self._tmp.name) / f"fmu{len(by_source)}"
-                path = self.system.archive.file(comp.source, tmp / "file")
-                by_source[comp.source] = FmuFile(
-                    path,
-                    label=self.system.archive.label(comp.source),
-                    tmpdir=tmp / "x",
-                    check=self._check_fmus,
-                )
-                self._check_units(by_source[comp.source])
-            fmu = by_source[comp.source]
-            self.fmus[comp.name] = fmu
-            for c in comp.connectors.values():
-                var = fmu.variables.get(c.name)
-                where = f"{self.system.label}: component {comp.name!r} ({fmu.model_name})"
-                if var is None:
-                    raise UserError(f"{where}: connector {c.name!r} is not a variable of {fmu.label}")
-                if c.kind in KINDS and var.causality != c.kind:
-                    raise UserError(
-                        f"{where}: connector {c.name!r} is an {c.kind} but the FMU's is {var.causality}"
-                    )
-                if c.type is not None and c.type != var.type:
-                    raise UserError(
-                        f"{where}: connector {c.name!r} is ssc:{c.type} but the FMU's is {var.type}"
-                    )
-                if c.unit and var.unit and c.unit != var.unit:
-                    raise UserError(
-                        f"{where}: connector {c.name!r} has unit {c.unit!r} but the FMU's is {var.unit!r}"
-                    )
-        self._fmu_files = list(by_source.values())
-
-    def _check_units(self, fmu: FmuFile) -> None:
-        """A unit the SSD and the FMU both define must mean the same in both: connections are
-        checked by unit (``_same_unit``), so a redefined ``m`` would connect metres to seconds."""
-        for u in fmu.md.unitDefinitions:
-            # an FMU unit without a BaseUnit says nothing of what it is (FMI 2.0): nothing to compare
-            if u.name in self.system.units and u.baseUnit is not None:
-                ssd, own = unit_key(self.system.units[u.name]), unit_key(u.baseUnit)
-                if ssd != own:
-                    raise UserError(
-                        f"{self.system.label}: unit {u.name!r} is {_unit_text(ssd)} in the SSD's Units "
-                        f"but {_unit_text(own)} in {fmu.label}: one name, two units"
-                    )
-
-    def _check_connections(self) -> None:
-        label = self.system.label
-        comps = {c.name: c for c in self.system.components}
-        self.connections = []  # (Connection, producer, output, consumer, input)
-        feeding: dict[tuple[str, str], str] = {}
-        for conn in self.system.connections:
-            ends = []
-            for elem, cname in (
-                (conn.start_element, conn.start_connector),
-                (conn.end_element, conn.end_connector),
-            ):
-                if elem not in comps:
-                    raise UserError(f"{label}: connection {conn.label}: no component {elem!r}")
-                if cname not in comps[elem].connectors:
-                    raise UserError(
-                        f"{label}: connection {conn.label}: component {elem!r} has no connector {cname!r}"
-                    )
-                ends.append((elem, cname, self.fmus[elem].variables[cname]))
-            (a, ac, av), (b, bc, bv) = ends
-            if av.causality == "input" and bv.causality == "output":  # start/end carry no direction
-                (a, ac, av), (b, bc, bv) = (b, bc, bv), (a, ac, av)
-            if av.causality != "output" or bv.causality != "input":
-                raise UserError(
-                    f"{label}: connection {conn.label}: connects {av.causality} {a}.{ac} to "
-                    f"{bv.causality} {b}.{bc}; only output -> input connections are supported"
-                )
-            if av.type != "Real" or bv.type != "Real":
-                raise UserError(f"{label}: connection {conn.label}: only Real connections are supported")
-            au = av.unit or comps[a].connectors[ac].unit
-            bu = bv.unit or comps[b].connectors[bc].unit
-            if not _same_unit(au, bu, self.system.units):
-                raise UserError(
-                    f"{label}: connection {conn.label}: connects {a}.{ac} [{au}] to {b}.{bc} [{bu}]: "
-                    "the units differ (the orchestrator converts no units; a LinearTransformation "
-                    "scales the value, not its unit)"
-                )
-            if (b, bc) in feeding:
-                raise UserError(
-                    f"{label}: input {b}.{bc} is connected twice ({feeding[(b, bc)]} and {conn.label})"
-                )
-            feeding[(b, bc)] = conn.label
-            self.connections.append((conn, a, ac, b, bc))
-        self.links = [algo.Link(a, ac, b, bc) for _, a, ac, b, bc in self.connections]
-        self.feedthrough = {name: fmu.feedthrough() for name, fmu in self.fmus.items()}
-        loop = algo.find_algebraic_loop(self.links, self.feedthrough)
-        if loop:
-            raise UserError(f"{label}: algebraic loop (direct feedthrough all round): {' -> '.join(loop)}")
-        names = [c.name for c in self.system.components]
-        self.order = (
-            algo.order(names, self.links, self.feedthrough, self.system.order)
-            if algo.ALGORITHMS[self.algorithm_name].ordered
-            else names
-        )
-
-    def _choose_step(self, step_size: float | None) -> float:
-        if step_size is None:
-            step_size = self.system.step_size
-        if step_size is None:
-            steps = []
-            for f in self._fmu_files:
-                raw = f.md.defaultExperiment.stepSize if f.md.defaultExperiment is not None else None
-                if raw is None:
-                    continue
-                try:
-                    value = float(raw)
-                except ValueError:
-                    value = math.nan
-                if not (value > 0 and math.isfinite(value)):
-                    raise UserError(
-                        f"{f.label}: modelDescription.xml DefaultExperiment stepSize={raw!r} is not a "
-                        "positive finite number"
-                    )
-                steps.append(value)
-            step_size = min(steps) if steps else 1e-3
-        step_size = float(step_size)
-        if not (step_size > 0 and math.isfinite(step_size)):
-            raise UserError(f"macro step {step_size!r} s must be a positive number")
-        return step_size
-
-    def _choose_multiples(self, explicit: dict[str, int]) -> dict[str, int]:
-        unknown = sorted(set(explicit) - set(self.fmus))
-        if unknown:
-            raise UserError(f"step multiple for unknown component(s) {unknown}")
-        out = {}
-        for comp in self.system.components:
-            if comp.name in explicit:
-                m = explicit[comp.name]
-                if not isinstance(m, int) or m < 1:
-                    raise UserError(
-                        f"component {comp.name!r}: step multiple {m!r} must be a positive integer"
-                    )
-            elif comp.step_size_hint is not None:
-                m = self._whole(comp.step_size_hint, f"component {comp.name!r}: osp:StepSizeHint")
-            else:
-                m = 1
-            out[comp.name] = m
-        return out
-
-    def _whole(self, duration: float, what: str) -> int:
-        n = duration / self.step_size
-        m = round(n)
-        if m < 1 or abs(n - m) > 1e-9 * max(1.0, n):
-            raise UserError(
-                f"{what} {duration!r} s is not a whole number of {self.step_size!r} s macro steps"
-            )
-        return m
 
     # -- parameters and overrides -------------------------------------------------------------
     def variable(self, component: str, name: str, origin: str = ""):
@@ -410,7 +241,7 @@ class Execution:
         if unit and var.unit and unit != var.unit:
             raise UserError(f"{origin}: {full} is given in {unit!r} but the FMU's unit is {var.unit!r}")
         self._values[(component, name)] = ParameterValue(
-            component, name, _coerce(var, value, full, origin), origin
+            component, name, coerce(var, value, full, origin), origin
         )
 
     def parameter_values(self, component: str) -> dict[str, object]:
@@ -419,7 +250,7 @@ class Execution:
         out = {}
         for v in self.fmus[component].md.modelVariables:
             if v.causality == "parameter" and v.start is not None:
-                out[v.name] = _coerce(v, v.start, v.name, "modelDescription")
+                out[v.name] = coerce(v, v.start, v.name, "modelDescription")
         for (comp, name), pv in self._values.items():
             if comp == component:
                 out[name] = pv.value
@@ -558,6 +389,11 @@ class Execution:
     # -- running -------------------------------------------------------------------------------
     MAX_STEPS = 10**9  # 1e6 s at 1 ms: weeks of wall time; more is a mistyped stop time or step
 
+    def output_index(self) -> dict[tuple[str, str], int]:
+        """Where each connected output ``(component, output)`` sits in the master's output
+        vector ``g`` (after initialization; empty before)."""
+        return dict(getattr(self, "_out_index", {}))
+
     def steps_for(self, stop_time: float) -> int:
         """The number of macro steps from the start time to ``stop_time`` (a whole number, at most
         :attr:`MAX_STEPS`)."""
@@ -570,7 +406,7 @@ class Execution:
                 f"{what}: {(stop_time - self.start_time) / self.step_size:.3g} macro steps of "
                 f"{self.step_size!r} s, more than {self.MAX_STEPS:.0e}"
             )
-        return self._whole(stop_time - self.start_time, what)
+        return self.structure.whole_steps(stop_time - self.start_time, what)
 
     def run(
         self,
@@ -652,8 +488,8 @@ class Execution:
             try:
                 for slave in self.slaves.values():
                     slave.free()
-                for f in getattr(self, "_fmu_files", []):
-                    f.close()
+                if self.structure is not None:
+                    self.structure.close()
             finally:
                 self._tmp.cleanup()
                 self.closed = True
@@ -663,92 +499,3 @@ class Execution:
 
     def __exit__(self, *exc):
         self.close()
-
-
-def _same_unit(a: str | None, b: str | None, units: dict[str, dict]) -> bool:
-    """Whether unit names ``a`` and ``b`` are the same unit: equal names, or both defined in the
-    SSD's ``Units`` with the same base-unit exponents, factor and offset. A missing unit (``None``
-    or ``""``) says nothing and matches anything."""
-    if not a or not b or a == b:
-        return True
-    if a not in units or b not in units:
-        return False
-    return unit_key(units[a]) == unit_key(units[b])
-
-
-_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-
-
-def _unit_text(key: dict[str, float]) -> str:
-    """A :func:`unit_key` for a message: ``kg·m·s^-2``, ``factor 0.001``, or ``1``."""
-    parts = [k if v == 1 else f"{k}^{v:g}" for k, v in key.items() if k in _BASE]
-    parts += [f"{k} {v:g}" for k, v in key.items() if k not in _BASE]
-    return "·".join(parts) if parts else "1 (dimensionless)"
-
-
-def unit_key(definition) -> dict[str, float]:
-    """A unit's definition, comparable: base-unit exponents, factor and offset that differ from
-    the defaults, from an SSD's ``ssc:BaseUnit`` attributes (a dict) or an FMU's fmpy
-    ``BaseUnit``."""
-    if definition is None:
-        definition = {}
-    elif not isinstance(definition, dict):
-        definition = {k: getattr(definition, k) for k in (*_BASE, "factor", "offset")}
-    out = {k: float(v) for k, v in definition.items()}
-    return {k: v for k, v in out.items() if v != (1.0 if k == "factor" else 0.0)}
-
-
-INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int
-
-
-def _bounds(var, v, full: str, origin: str):
-    """``v`` checked against the variable's declared ``min``/``max`` (FMI: outside is an error)."""
-    for attr, ok in (("min", lambda lim: v >= lim), ("max", lambda lim: v <= lim)):
-        raw = getattr(var, attr, None)
-        if raw is None:
-            continue
-        try:
-            lim = float(raw)
-        except (TypeError, ValueError):
-            continue
-        if not ok(lim):
-            raise UserError(f"{origin}: {full}: {v!r} is outside the FMU's declared range ({attr}={raw})")
-    return v
-
-
-def _coerce(var, value, full: str, origin: str):
-    """``value`` as the Python type of FMU variable ``var`` (strings are parsed)."""
-    kind = var.type
-    try:
-        if kind == "Real":
-            v = float(value)
-            if not math.isfinite(v):
-                raise ValueError
-            return _bounds(var, v, full, origin)
-        if kind in ("Integer", "Enumeration"):
-            if isinstance(value, str):
-                v = int(value.strip())
-            elif isinstance(value, int):
-                v = int(value)
-            else:
-                f = float(value)
-                if f != int(f):
-                    raise ValueError
-                v = int(f)
-            if not INT32_MIN <= v <= INT32_MAX:
-                raise UserError(
-                    f"{origin}: {full}: {value!r} is outside the range of an FMI 2.0 {kind} "
-                    f"({INT32_MIN}..{INT32_MAX}); it would wrap to another value"
-                )
-            return _bounds(var, v, full, origin)
-        if kind == "Boolean":
-            if isinstance(value, str):
-                if value.strip().lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return value.strip().lower() in ("true", "1")
-            if isinstance(value, bool) or value in (0, 1):
-                return bool(value)
-            raise ValueError
-        return str(value)
-    except (TypeError, ValueError, OverflowError):
-        raise UserError(f"{origin}: {full}: {value!r} is not a valid {kind} value") from None

@@ -17,7 +17,6 @@ from orchestrator.core.errors import UserError
 
 __all__ = [
     "out_dir",
-    "save_json",
     "MAX_TEXT_BYTES",
     "regular_file",
     "read_limited",
@@ -148,13 +147,3 @@ def out_dir(path: str | Path) -> Path:
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write results there: {exc.strerror or exc}") from None
     return out
-
-
-def save_json(path: Path, obj) -> None:
-    """``obj`` as standard JSON in ``path``, atomically (:func:`orchestrator.core.jsonio.write_json`)."""
-    from orchestrator.core.jsonio import write_json
-
-    try:
-        write_json(path, obj)
-    except OSError as exc:
-        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None

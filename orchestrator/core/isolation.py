@@ -1,4 +1,4 @@
-"""``simulate(spec, isolated=True)``: one run in a child process.
+"""One run in a child process: :func:`run_isolated` (``orchestrator.run(..., isolated=True)``).
 
 Why: a crash in an FMU's native code takes its host process with it, and the FMUs' Python
 code stays in the ``sys.modules`` of the process that loaded them. Run in a child, the FMUs

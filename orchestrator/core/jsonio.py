@@ -11,7 +11,9 @@ import json
 import math
 from pathlib import Path
 
-__all__ = ["jsonable", "dumps", "write_json"]
+from orchestrator.core.errors import UserError
+
+__all__ = ["save_json", "jsonable", "dumps", "write_json"]
 
 
 def jsonable(x):
@@ -42,3 +44,11 @@ def write_json(path: str | Path, obj) -> None:
 
     with atomic_path(path) as tmp:
         tmp.write_text(dumps(obj, indent=1) + "\n")
+
+
+def save_json(path: Path, obj) -> None:
+    """``obj`` as standard JSON in ``path``, atomically (:func:`orchestrator.core.jsonio.write_json`)."""
+    try:
+        write_json(path, obj)
+    except OSError as exc:
+        raise UserError(f"--out {path.parent}: cannot write results: {exc}") from None

@@ -94,7 +94,11 @@ class Observer:
         self._group_names = groups
         self._groups = []
         self._from_master = None
-        self.every = 1 if self.interval is None else execution._whole(self.interval, "recording interval")
+        self.every = (
+            1
+            if self.interval is None
+            else execution.structure.whole_steps(self.interval, "recording interval")
+        )
         self._execution = execution
         self._rows, self._times = [], []
 
@@ -104,7 +108,7 @@ class Observer:
         get would return now); the others with one batched get per instance."""
         if self._from_master is None:
             ex = self._execution
-            connected = getattr(ex, "_out_index", {})
+            connected = ex.output_index()
             pos, idx, i = [], [], 0
             for comp, names in self._group_names.items():
                 rest = []

@@ -56,8 +56,9 @@ def pack(
     fmus: str | Path, out: str | Path, *, sources: str | Path = ROOT / "ssp", name: str = ARCHIVE
 ) -> Path:
     """Pack and check the archive; returns its path. Raises :class:`UserError`."""
+    from orchestrator.core.archive import DEFAULT_LIMITS
     from orchestrator.core.execution import Execution
-    from orchestrator.core.ssp.read import DEFAULT_LIMITS, read_system, validate_ssp
+    from orchestrator.core.ssp.read import read_system, validate_ssp
 
     fmus, out, sources = Path(fmus), Path(out), Path(sources)
     ssds, ssvs = _sources(sources)

@@ -270,22 +270,14 @@ class RunResult:
         return self
 
 
-def simulate(
-    spec: RunSpec,
-    *,
-    progress: Callable[[int, int, float], None] | None = None,
-    isolated: bool = False,
-) -> RunResult:
-    """Run ``spec``: set up (:func:`prepared`), run and record (an
+def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | None = None) -> RunResult:
+    """Run ``spec`` in this process: set up (:func:`prepared`), run and record (an
     :class:`~orchestrator.core.observer.Observer`), then :meth:`RunSpec.window` and
-    :meth:`RunSpec.metrics`.
+    :meth:`RunSpec.metrics`. (In a child process: :func:`orchestrator.core.isolation.run_isolated`.)
 
     Args:
         spec: the run.
         progress: ``progress(k, n, t)`` callback (its ``phase(text)``, if any, hears the phases).
-        isolated: run in a child process (:mod:`orchestrator.core.isolation`): the FMUs never
-            load in this one, so this process survives a crash in an FMU's native code (raised
-            as :class:`SimulationError`). Same result.
 
     Raises:
         UserError: bad input (named in the message). A failed simulation is returned instead.
@@ -294,10 +286,6 @@ def simulate(
     """
     if spec.ssp is None:
         spec = spec.replace(ssp=spec.default_ssp())
-    if isolated:
-        from orchestrator.core.isolation import run_isolated
-
-        return run_isolated(spec, progress)
     with prepared(spec) as prep:
         ex, scen, stop_time = prep.execution, prep.scenario, prep.stop_time
         observer = Observer(

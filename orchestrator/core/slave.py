@@ -38,9 +38,9 @@ from fmpy.fmi2 import (
 )
 from fmpy.logging import addLoggerProxy
 
+from orchestrator.core.archive import DEFAULT_LIMITS, Archive, parse_xml
 from orchestrator.core.errors import SimulationError, UserError, one_line
 from orchestrator.core.files import regular_file
-from orchestrator.core.ssp.read import DEFAULT_LIMITS, SspArchive, parse_xml
 
 __all__ = [
     "FmuFile",
@@ -231,7 +231,7 @@ class FmuFile:
             # a new folder per extraction: after a fatal one, the binary loads afresh, elsewhere
             tmpdir = shared or Path(tempfile.mkdtemp(prefix=self._digest[:12] + "_", dir=_SHARED["root"]))
             self._own_tmp = False
-        with SspArchive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
+        with Archive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
             if "modelDescription.xml" not in zf:
                 raise UserError(f"{self.label}: not an FMU (no modelDescription.xml)")
             parse_xml(zf.read("modelDescription.xml"), zf.label("modelDescription.xml"))

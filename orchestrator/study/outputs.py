@@ -7,7 +7,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from orchestrator.core.errors import UserError
-from orchestrator.core.files import save_json, write_atomic
+from orchestrator.core.files import write_atomic
+from orchestrator.core.jsonio import save_json
 
 __all__ = ["write_run", "write_convergence"]
 

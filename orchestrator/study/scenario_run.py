@@ -168,7 +168,12 @@ def run(
         RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
             was recorded.
     """
-    return simulation.simulate(ScenarioRun(ssp=ssp, **options), progress=progress, isolated=isolated)
+    spec = ScenarioRun(ssp=ssp, **options)
+    if isolated:
+        from orchestrator.core.isolation import run_isolated
+
+        return run_isolated(spec.replace(ssp=spec.default_ssp()) if spec.ssp is None else spec, progress)
+    return simulation.simulate(spec, progress=progress)
 
 
 def sweep(spec: str | Path, **options) -> list[dict]:

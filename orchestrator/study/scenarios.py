@@ -10,38 +10,11 @@ analysis window (the metrics' RMS window). Runs themselves: :mod:`orchestrator.s
 from __future__ import annotations
 
 from orchestrator.core.errors import UserError
-from orchestrator.core.ssp.read import SspArchive, read_parameter_set
+from orchestrator.core.ssp.parameter_sets import list_scenarios, scenario_binding
 
-__all__ = [
-    "SCENARIO_DIR",
-    "SCENARIO_COMPONENT",
-    "describe_scenarios",
-    "list_scenarios",
-    "scenario_binding",
-    "vehicle_scenario",
-]
+__all__ = ["SCENARIO_COMPONENT", "describe_scenarios", "vehicle_scenario"]
 
-SCENARIO_DIR = "resources/scenarios"
 SCENARIO_COMPONENT = "vehicle"
-
-
-def list_scenarios(archive: SspArchive) -> list[str]:
-    """The scenario names of an SSP (``resources/scenarios/<name>.ssv``), sorted."""
-    prefix = SCENARIO_DIR + "/"
-    return sorted(
-        n[len(prefix) : -4]
-        for n in archive.names()
-        if n.startswith(prefix) and n.endswith(".ssv") and "/" not in n[len(prefix) :]
-    )
-
-
-def scenario_binding(archive: SspArchive, name: str):
-    """The validated parameter set of scenario ``name`` (an error lists the available ones)."""
-    member = f"{SCENARIO_DIR}/{name}.ssv"
-    if "/" in name or member not in archive:
-        available = ", ".join(list_scenarios(archive)) or "none"
-        raise UserError(f"{archive.path}: no scenario {name!r}; scenarios: {available}")
-    return read_parameter_set(archive, member)
 
 
 def vehicle_scenario(parameters: dict):

@@ -89,7 +89,8 @@ def jobs_for(variants: list[str], scenarios: dict[str, object], *, span: float |
 def scenario_objects(archive, names: list[str] | None = None) -> dict[str, object]:
     """The vehicle scenarios of an SSP by name (``names``: those, plus the tables' scenarios)."""
     from orchestrator.core.errors import UserError
-    from orchestrator.study.scenarios import list_scenarios, scenario_binding, vehicle_scenario
+    from orchestrator.core.ssp.parameter_sets import list_scenarios, scenario_binding
+    from orchestrator.study.scenarios import vehicle_scenario
 
     try:  # the paper's order where the names are the paper's
         from fmus.models.scenario import PAPER_SCENARIOS
