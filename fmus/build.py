@@ -11,7 +11,7 @@ The bundle keeps the source tree's relative imports working unchanged::
     resources/iwm_pmsmuef_<hash>_fmu.py      slave module named in slavemodule.txt (a shim)
     resources/iwm_pmsmuef_<hash>/__init__.py imports the rest from a stable copy (fmus/bundle.py)
     resources/iwm_pmsmuef_<hash>/models/     copy of fmus/models
-    resources/iwm_pmsmuef_<hash>/slaves/     base.py, units.py and this FMU's slave module
+    resources/iwm_pmsmuef_<hash>/slaves/     the slave layer (SLAVE_LAYER) and this FMU's slave module
     resources/requirements.txt               what the host Python needs (``pythonfmu deploy``)
     resources/pythonfmu/                     pythonfmu's runtime (added by pythonfmu)
 
@@ -30,11 +30,13 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["FMUS", "FmuSpec", "build_fmu", "build_all", "bundle_name"]
+__all__ = ["FMUS", "SLAVE_LAYER", "FmuSpec", "build_fmu", "build_all", "bundle_name"]
 
 HERE = Path(__file__).resolve().parent
 # numba (and its llvmlite) compile the physics; without them the FMUs run as plain Python (slower)
 REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\nnumba>=0.60\nllvmlite>=0.43\n"
+# fmus/slaves modules every slave needs (base.py imports the others), bundled into every FMU
+SLAVE_LAYER = ("base", "description", "state", "units", "variables")
 
 # pythonfmu 0.7.0's fmi2Instantiate re-executes this file with the module's globals and then
 # releases one reference to those globals that it never took. A module whose globals nothing
@@ -103,7 +105,7 @@ def _bundle_files(spec: FmuSpec) -> dict[str, Path | str]:
     """Relative path inside the bundled package -> source file (or the text of a generated one)."""
     files: dict[str, Path | str] = {"__init__.py": BUNDLE_INIT, "bundle.py": HERE / "bundle.py"}
     files["slaves/__init__.py"] = HERE / "slaves" / "__init__.py"
-    for name in ("base", "units", *spec.shared):
+    for name in (*SLAVE_LAYER, *spec.shared):
         files[f"slaves/{name}.py"] = HERE / "slaves" / f"{name}.py"
     files[f"slaves/{spec.module}.py"] = spec.source
     for src in sorted((HERE / "models").rglob("*.py")):

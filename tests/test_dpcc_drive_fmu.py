@@ -10,8 +10,9 @@ from conftest import FmuRunner, built_fmu
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from fmus.models.drive import DRIVE_PARAMETERS as PARAMETERS
 from fmus.models.drive import DpccDriveModel, DriveParams
-from fmus.slaves.dpcc_drive import OUTPUTS, PARAMETERS
+from fmus.slaves.dpcc_drive import OUTPUTS
 
 R_WHEEL = 0.3
 M_QUARTER = 878.0 / 4

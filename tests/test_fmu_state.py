@@ -1,4 +1,4 @@
-"""FMU state on every FMU (fmi2GetFMUstate/SetFMUstate/SerializeFMUstate, fmus/slaves/base.py):
+"""FMU state on every FMU (fmi2GetFMUstate/SetFMUstate/SerializeFMUstate, fmus/slaves/state.py):
 a restored state replays the same steps bit for bit, in the same instance and in a fresh one; a
 foreign or corrupt state is refused; and the coupled DMPC system rolls back through the
 orchestrator (Execution.save_state/restore_state)."""
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import SSP_DIR, FmuRunner, built_fmu
 
-from fmus.slaves.base import dump_state, load_state
+from fmus.slaves.state import dump_state, load_state
 from orchestrator.core.errors import SimulationError
 
 H = 1e-3  # s

@@ -42,20 +42,26 @@ from .control import Measurement, SampledLaw, zoh
 from .decomposition import CoupledSystem, coupled_system, with_uef_stiffness
 from .fastmodes import FastModeFilter, fast_mode_filter
 from .jit import kernel
-from .mpc import DmpcParams, MpcProblem, MpcSolution, build_problem, dare
+from .mpc import MPC_RULES, DmpcParams, MpcProblem, MpcSolution, build_problem, dare
+from .params import Param, as_tuple, fields_from_parameters, parameter_defaults, table
 from .qp import SoftQp
 from .vertical import VerticalParams, linear_model
 
 __all__ = [
     "CoupledSystem",
+    "DMPC_CONTROLLER_PARAMETERS",
+    "DMPC_PARAMETERS",
     "DmpcController",
     "DmpcParams",
     "FastModeFilter",
     "MpcProblem",
     "MpcSolution",
     "build_problem",
+    "controller_from_parameters",
     "coupled_system",
     "dare",
+    "dmpc_parameter_defaults",
+    "dmpc_params_from_parameters",
     "fast_mode_filter",
     "vehicle_controller",
     "with_uef_stiffness",
@@ -482,87 +488,96 @@ def vehicle_controller(
 
 
 # -- construction from flat parameters (the DmpcController FMU's names) -------------------------
-# FMU parameter -> (DmpcParams field, or (field, index) into a tuple field; FMI type)
+_D = DmpcParams()
+_MODE, _TERMINAL = ("distributed", "centralised"), ("none", "lqr")
+
+
+def _param(name, field, kind, unit, text) -> Param:
+    """A DmpcController parameter starting at :class:`DmpcParams`'s default of ``field``."""
+    base, _, index = field.partition("[")
+    default = getattr(_D, base)
+    if index:
+        default = default[int(index.rstrip("]"))]
+    choices = {"mode": _MODE, "terminal": _TERMINAL}.get(field)
+    if choices is not None:
+        default = choices.index(default) == 1
+    rule = MPC_RULES.get(base)
+    return Param(name, field, kind, unit, text, default, rule.bounds if rule else None, choices)
+
+
+#: The one parameter table of the DmpcController FMU (FMU parameter -> DmpcParams field).
+DMPC_CONTROLLER_PARAMETERS = table(
+    _param("period", "period", "Real", "s", "Control period (sample-and-hold inside doStep)"),
+    _param("horizon", "horizon", "Integer", None, "Prediction horizon N (steps of one period)"),
+    _param("q_acc", "q_body[0]", "Real", "1", "Weight Q5 on normalised body acceleration"),
+    _param("q_pitch", "q_body[1]", "Real", "1", "Weight Q5 on normalised pitch angle"),
+    _param("q_roll", "q_body[2]", "Real", "1", "Weight Q5 on normalised roll angle"),
+    _param("q_sd", "q_corner[0]", "Real", "1", "Weight Qi on normalised suspension deflection"),
+    _param("q_re", "q_corner[1]", "Real", "1", "Weight Qi on normalised relative eccentricity"),
+    _param("q_td", "q_corner[2]", "Real", "1", "Weight Qi on normalised tyre deflection"),
+    _param("r_force", "r_corner", "Real", "1", "Weight Ri on the normalised actuator force"),
+    _param("omega_corner", "omega_corner", "Real", "1", "Subsystem weight of each suspension (omega_i)"),
+    _param("omega_body", "omega_body", "Real", "1", "Subsystem weight of the body (omega_5)"),
+    _param("ref_acc", "y_ref_body[0]", "Real", "m/s2", "Normalising scale of body acceleration"),
+    _param("ref_pitch", "y_ref_body[1]", "Real", "rad", "Normalising scale of pitch"),
+    _param("ref_roll", "y_ref_body[2]", "Real", "rad", "Normalising scale of roll"),
+    _param("ref_sd", "y_ref_corner[0]", "Real", "m", "Normalising scale of suspension deflection"),
+    _param("ref_re", "y_ref_corner[1]", "Real", "m", "Normalising scale of relative eccentricity"),
+    _param("ref_td", "y_ref_corner[2]", "Real", "m", "Normalising scale of tyre deflection"),
+    _param("ref_force", "u_ref", "Real", "N", "Normalising scale of the actuator force"),
+    _param("u_max", "u_max", "Real", "N", "Actuator force limit |f_act| <= u_max (hard)"),
+    _param("sd_max", "sd_max", "Real", "m", "Soft limit of |suspension deflection|"),
+    _param("tdl_max", "tdl_max", "Real", "N", "Soft limit of |tyre dynamic load|"),
+    _param("k_uef", "k_uef", "Real", "N/m", "UEF stiffness of the prediction model (negative stiffness)"),
+    _param("uef_residual", "uef_residual", "Boolean", None,
+           "Hold the measured f_uef - k_uef*ecc over the horizon (else 0: model UEF only)"),
+    _param("coord_iterations", "coord_iterations", "Integer", None,
+           "Maximum coordination iterations per period"),
+    _param("coord_tol", "coord_tol", "Real", "1",
+           "Coordination stops when one iteration lowers the cost by less than this fraction"),
+    _param("relaxation", "relaxation", "Real", "1", "Jacobi relaxation factor; 0 = automatic"),
+    _param("qp_max_iter", "osqp_max_iter", "Integer", None, "OSQP iteration limit per QP"),
+    _param("qp_eps", "osqp_eps_abs", "Real", "1", "OSQP absolute and relative tolerance"),
+    _param("centralised", "mode", "Boolean", None, "Solve one centralised QP instead of the four corner QPs"),
+    _param("terminal_lqr", "terminal", "Boolean", None, "LQR terminal cost (else none, as in the paper)"),
+    _param("delay_compensation", "delay_compensation", "Boolean", None,
+           "Predict the state over the step until the forces apply"),
+    _param("fast_filter", "fast_mode_filter", "Real", "1",
+           "Fraction of the fast (stator-rotor) modes' ringing removed from the measured state (0 = off)"),
+    _param("fast_cutoff", "fast_mode_cutoff", "Real", "Hz",
+           "Modes of the prediction model above this frequency count as fast"),
+)  # fmt: skip
+
+
+def _legacy_field(field: str):
+    base, _, index = field.partition("[")
+    return (base, int(index.rstrip("]"))) if index else base
+
+
+#: FMU parameter -> (DmpcParams field, or (field, index) into a tuple field; FMI type): the table's
+#: view in the form scripts and tests have used.
 DMPC_PARAMETERS: dict[str, tuple[object, str]] = {
-    "period": ("period", "Real"),
-    "horizon": ("horizon", "Integer"),
-    "q_acc": (("q_body", 0), "Real"),
-    "q_pitch": (("q_body", 1), "Real"),
-    "q_roll": (("q_body", 2), "Real"),
-    "q_sd": (("q_corner", 0), "Real"),
-    "q_re": (("q_corner", 1), "Real"),
-    "q_td": (("q_corner", 2), "Real"),
-    "r_force": ("r_corner", "Real"),
-    "omega_corner": ("omega_corner", "Real"),
-    "omega_body": ("omega_body", "Real"),
-    "ref_acc": (("y_ref_body", 0), "Real"),
-    "ref_pitch": (("y_ref_body", 1), "Real"),
-    "ref_roll": (("y_ref_body", 2), "Real"),
-    "ref_sd": (("y_ref_corner", 0), "Real"),
-    "ref_re": (("y_ref_corner", 1), "Real"),
-    "ref_td": (("y_ref_corner", 2), "Real"),
-    "ref_force": ("u_ref", "Real"),
-    "u_max": ("u_max", "Real"),
-    "sd_max": ("sd_max", "Real"),
-    "tdl_max": ("tdl_max", "Real"),
-    "k_uef": ("k_uef", "Real"),
-    "uef_residual": ("uef_residual", "Boolean"),
-    "coord_iterations": ("coord_iterations", "Integer"),
-    "coord_tol": ("coord_tol", "Real"),
-    "relaxation": ("relaxation", "Real"),
-    "qp_max_iter": ("osqp_max_iter", "Integer"),
-    "qp_eps": ("osqp_eps_abs", "Real"),
-    "centralised": ("mode", "Boolean"),
-    "terminal_lqr": ("terminal", "Boolean"),
-    "delay_compensation": ("delay_compensation", "Boolean"),
-    "fast_filter": ("fast_mode_filter", "Real"),
-    "fast_cutoff": ("fast_mode_cutoff", "Real"),
+    name: (_legacy_field(p.field), p.kind) for name, p in DMPC_CONTROLLER_PARAMETERS.items()
 }
 
 
-def _flat_default(field):
-    d = DmpcParams()
-    if isinstance(field, tuple):
-        return getattr(d, field[0])[field[1]]
-    if field == "mode":
-        return d.mode == "centralised"
-    if field == "terminal":
-        return d.terminal == "lqr"
-    return getattr(d, field)
-
-
 def dmpc_parameter_defaults() -> dict[str, object]:
-    """The default of every flat parameter of :data:`DMPC_PARAMETERS`."""
-    return {name: _flat_default(field) for name, (field, _kind) in DMPC_PARAMETERS.items()}
+    """The default of every flat parameter of :data:`DMPC_CONTROLLER_PARAMETERS`."""
+    return parameter_defaults(DMPC_CONTROLLER_PARAMETERS)
 
 
 def dmpc_params_from_parameters(values) -> DmpcParams:
     """:class:`DmpcParams` from flat parameters (``values[name]`` for every name of
-    :data:`DMPC_PARAMETERS`; ``centralised`` and ``terminal_lqr`` are Booleans)."""
-    d = DmpcParams()
-    kw: dict = {}
-    for name, (field, kind) in DMPC_PARAMETERS.items():
-        value = values[name]
-        if isinstance(field, tuple):
-            kw.setdefault(field[0], list(getattr(d, field[0])))[field[1]] = float(value)
-        elif field == "mode":
-            kw["mode"] = "centralised" if value else "distributed"
-        elif field == "terminal":
-            kw["terminal"] = "lqr" if value else "none"
-        elif kind == "Integer":
-            kw[field] = int(value)
-        elif kind == "Boolean":
-            kw[field] = bool(value)
-        else:
-            kw[field] = float(value)
-    kw["osqp_eps_rel"] = kw["osqp_eps_abs"]
+    :data:`DMPC_CONTROLLER_PARAMETERS`; ``centralised`` and ``terminal_lqr`` are Booleans)."""
+    kw = fields_from_parameters(DMPC_CONTROLLER_PARAMETERS, values)
     for key in ("q_body", "q_corner", "y_ref_body", "y_ref_corner"):
-        kw[key] = tuple(kw[key])
+        kw[key] = as_tuple(kw[key], 3)
+    kw["osqp_eps_rel"] = kw["osqp_eps_abs"]
     try:
         return DmpcParams(**kw)
     except ValueError as exc:  # name the FMU parameters, not only the model's fields
         msg = str(exc)
-        fields = {n: f[0] if isinstance(f, tuple) else f for n, (f, _) in DMPC_PARAMETERS.items()}
+        fields = {n: p.field.partition("[")[0] for n, p in DMPC_CONTROLLER_PARAMETERS.items()}
         names = [n for n, f in fields.items() if re.search(rf"\b{f}\b", msg)]
         raise ValueError(f"{msg} (FMU parameter {', '.join(names)})" if names else msg) from None
 

@@ -25,24 +25,30 @@ step. Complex notation: ``i = i_d + j*i_q``, ``u = u_d + j*u_q``; with ``L_d = L
 
 Conventions (docs/conventions.md): ``theta_e = p*theta_m``, amplitude-invariant Park transform,
 positive phase sequence a, b, c, ``T = 1.5*p*psi_f*i_q``.
+
+The parameters (:class:`DriveParams`) and the DpccDrive FMU's table are
+:mod:`fmus.models.drive_params` (their names stay importable from here).
 """
 
 from __future__ import annotations
 
 import cmath
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from .drive_params import DPCC_DRIVE_PARAMETERS, DRIVE_PARAMETERS, QUARTER_MASS, DriveParams, speed_pi_gains
 from .jit import kernel, view
-from .motor import MotorGeometry, phase_currents, phase_currents_1
-from .uef import flux_linkage
+from .motor import phase_currents, phase_currents_1
+from .params import fields_from_parameters
 
-__all__ = [
+__all__ = [  # the parameters' names (fmus/models/drive_params.py) stay importable from here
+    "QUARTER_MASS",
     "DriveParams",
     "DriveOutputs",
     "DpccDriveModel",
+    "DPCC_DRIVE_PARAMETERS",
     "DRIVE_PARAMETERS",
     "drive_from_parameters",
     "speed_pi_gains",
@@ -57,100 +63,9 @@ __all__ = [
     "electromagnetic_torque",
 ]
 
-QUARTER_MASS = 878.0 / 4  # kg: Table A3, 720 + 4*(17 + 22.5), shared by four driven wheels
 TWO_PI = 2.0 * math.pi
 _A = cmath.exp(2j * math.pi / 3)  # 120 degree operator of the Park transform
-
-
-def speed_pi_gains(mass: float, omega_n: float, zeta: float = 1.0) -> tuple[float, float]:
-    """Speed-PI gains (kp in N·s/m, ki in N/m) placing the poles of ``mass*dv/dt = F`` with
-    ``F = kp*e + ki*∫e`` at natural frequency ``omega_n`` (rad/s) and damping ``zeta``:
-    ``mass*s**2 + kp*s + ki = 0``. ``mass`` in kg (the share of the vehicle one drive moves)."""
-    if not (mass > 0 and omega_n > 0 and zeta > 0):
-        raise ValueError(f"mass, omega_n and zeta must be positive, got {mass}, {omega_n}, {zeta}")
-    return 2.0 * zeta * omega_n * mass, omega_n**2 * mass
-
-
-_KP, _KI = speed_pi_gains(QUARTER_MASS, 3.0, 1.0)
-
-
-def _road_load_defaults() -> tuple[float, float]:
-    """Per-wheel road load of the default vehicle: rolling resistance f_r·m·g/4 (N) and the drag
-    coefficient ρ·Cd·A/8 (N·s²/m²), from the vehicle model's own defaults (one source)."""
-    from .vehicle import VehicleParams
-
-    v = VehicleParams()
-    return (
-        v.tyre.rolling_resistance * v.vertical.m_total * v.vertical.g / 4.0,
-        0.5 * v.air_density * v.drag_area / 4.0,
-    )
-
-
-_ROAD_FORCE, _ROAD_DRAG = _road_load_defaults()
 V_SMOOTH = 0.1  # m/s: the rolling-resistance feed-forward changes sign smoothly through standstill
-
-
-@dataclass(frozen=True)
-class DriveParams:
-    """Parameters of one in-wheel motor drive (SI units; see docs/parameters.md).
-
-    ``psi_f=None`` takes the flux linkage from :func:`fmus.models.uef.flux_linkage` (Table A1's
-    geometry and winding), so the drive and the UEF model share one value.
-    """
-
-    r_s: float = 0.3  # Ohm, stator phase resistance (Table A2)
-    l_s: float = 29e-6  # H, L_d = L_q (Table A2 "self-inductance")
-    pole_pairs: int = MotorGeometry().pole_pairs  # 23: "51-slot/23-pole" is 23 pole pairs
-    psi_f: float | None = None  # Wb, PM flux-linkage amplitude per phase (None: uef.flux_linkage())
-    ts: float = 1e-4  # s, control (and sampling) period of the current and speed loops
-    v_dc: float = 250.0  # V, DC-bus voltage (chosen; Table A2's 72 V cannot reach 20 m/s)
-    i_max: float = 80.0  # A, current limit on |i_dq| (phase peak)
-    u_margin: float = 0.95  # 1, share of the voltage limit the steady-state current reference may use
-    wheel_radius: float = 0.3  # m, converts the force demand to torque
-    kp_speed: float = _KP  # N·s/m, speed-PI proportional gain (force per speed error)
-    ki_speed: float = _KI  # N/m, speed-PI integral gain
-    ff_mass: float = QUARTER_MASS  # kg, feed-forward mass times reference acceleration
-    road_force: float = _ROAD_FORCE  # N, feed-forward of the rolling resistance per wheel
-    road_drag: float = _ROAD_DRAG  # N·s²/m², feed-forward of the aerodynamic drag per wheel
-    tau_ff: float = 0.1  # s, time constant of the reference-derivative filter
-    l_ctrl_factor: float = 1.0  # 1, controller's inductance estimate / l_s (robustness studies)
-    r_ctrl_factor: float = 1.0  # 1, controller's resistance estimate / r_s
-    dob_gain: float = 0.5  # 1, gain of the voltage-disturbance observer (0: plain deadbeat, eq. 16)
-    predictor: str = "exact"  # 'exact' (ZOH) or 'euler' (the paper's eq. 16) current predictor
-
-    def __post_init__(self):
-        if self.psi_f is None:
-            object.__setattr__(self, "psi_f", float(flux_linkage()))
-        for f in fields(self):
-            if f.name in ("predictor", "pole_pairs"):
-                continue
-            value = getattr(self, f.name)
-            if not (isinstance(value, int | float) and math.isfinite(value)):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-            if f.name in ("kp_speed", "ki_speed", "ff_mass", "dob_gain", "road_force", "road_drag"):
-                if value < 0:
-                    raise ValueError(f"{f.name} must be >= 0, got {value}")
-            elif value <= 0:
-                raise ValueError(f"{f.name} must be positive, got {value}")
-        if int(self.pole_pairs) != self.pole_pairs or self.pole_pairs < 1:
-            raise ValueError(f"pole_pairs must be a positive integer, got {self.pole_pairs!r}")
-        object.__setattr__(self, "pole_pairs", int(self.pole_pairs))
-        if self.dob_gain > 1.0:  # stable with ±30 % L/R errors up to 1; unstable at 1.3 (L 30 % low)
-            raise ValueError(f"dob_gain must be in [0, 1], got {self.dob_gain}")
-        if not 0 < self.u_margin <= 1:
-            raise ValueError(f"u_margin must be in (0, 1], got {self.u_margin}")
-        if self.predictor not in ("exact", "euler"):
-            raise ValueError(f"predictor must be 'exact' or 'euler', got {self.predictor!r}")
-
-    @property
-    def u_max(self) -> float:
-        """V, largest |u_dq| (phase peak): circle inscribed in the SVPWM hexagon, v_dc/sqrt(3)."""
-        return self.v_dc / math.sqrt(3.0)
-
-    @property
-    def kt(self) -> float:
-        """N·m/A, torque constant 1.5*p*psi_f (id = 0, L_d = L_q)."""
-        return 1.5 * self.pole_pairs * self.psi_f
 
 
 # -- plain functions (complex dq phasors; numpy arrays where it makes sense) ----------------------
@@ -561,14 +476,12 @@ class DpccDriveModel:
         return 1.5 * (self.u_applied.conjugate() * self.i).real
 
 
-DRIVE_PARAMETERS = tuple(f.name for f in fields(DriveParams) if f.name != "predictor")
-
-
 def drive_from_parameters(values) -> DpccDriveModel:
-    """The drive described by flat parameters, as the ``DpccDrive`` FMU names them: every name of
-    :data:`DRIVE_PARAMETERS`, ``start_steady`` (start in steady state, else from ``torque_init``,
-    N·m) and ``theta_e0`` (rad). The FMU and the monolithic reference both build their drive here.
+    """The drive described by flat parameters, as the ``DpccDrive`` FMU names them
+    (:data:`DPCC_DRIVE_PARAMETERS`): every name of :data:`DRIVE_PARAMETERS`, ``start_steady``
+    (start in steady state, else from ``torque_init``, N·m) and ``theta_e0`` (rad). The FMU and
+    the monolithic reference both build their drive here.
     """
-    params = DriveParams(**{name: values[name] for name in DRIVE_PARAMETERS})
+    params = DriveParams(**fields_from_parameters(DPCC_DRIVE_PARAMETERS, values))
     torque = None if values["start_steady"] else float(values["torque_init"])
     return DpccDriveModel(params, torque=torque, theta_e=float(values["theta_e0"]))

@@ -27,14 +27,15 @@ from __future__ import annotations
 import cmath
 import functools
 import math
-import numbers
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from .jit import elementwise, kernel
+from .params import POSITIVE, Bounds, Rule, check_fields
 
 __all__ = [
+    "GEOMETRY_RULES",
     "MU0",
     "MotorGeometry",
     "Winding",
@@ -46,7 +47,14 @@ __all__ = [
 
 MU0 = 1.25663706212e-6  # H/m, vacuum permeability (CODATA 2018)
 
-_INT_FIELDS = ("slots", "pole_pairs", "parallel_branches", "turns_per_coil")
+_COUNT = Rule(Bounds(1.0), integer=True, convert=True)  # slots, pole pairs, branches, turns
+_LENGTH = Rule(POSITIVE, convert=True, text="a positive finite number")
+GEOMETRY_RULES = {
+    "slots": _COUNT, "pole_pairs": _COUNT, "r_stator": _LENGTH, "r_rotor": _LENGTH, "mu_r": _LENGTH,
+    "remanence": _LENGTH, "parallel_branches": _COUNT, "magnet_arc_ratio": _LENGTH,
+    "turns_per_coil": _COUNT, "slot_opening": _LENGTH, "magnet_thickness": _LENGTH,
+    "axial_length": _LENGTH, "air_gap": _LENGTH,
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -83,18 +91,7 @@ class MotorGeometry:
     air_gap: float = 0.0008
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in _INT_FIELDS:
-                if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-                    raise ValueError(f"{f.name} must be an integer, got {value!r}")
-                if value < 1:
-                    raise ValueError(f"{f.name} must be at least 1, got {value!r}")
-                object.__setattr__(self, f.name, int(value))
-            else:
-                if not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-                    raise ValueError(f"{f.name} must be a positive finite number, got {value!r}")
-                object.__setattr__(self, f.name, float(value))
+        check_fields(self, GEOMETRY_RULES)
         if self.slots % 3:
             raise ValueError(f"slots must be a multiple of 3 for a three-phase winding, got {self.slots}")
         if 2 * self.pole_pairs == self.slots:

@@ -6,7 +6,6 @@ the paper's eq. 32 weights, an LQR terminal cost from :func:`dare`), and a perio
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,8 +13,9 @@ import numpy as np
 from .control import zoh
 from .decomposition import CoupledSystem
 from .jit import kernel
+from .params import NON_NEGATIVE, POSITIVE, Bounds, Rule, check_fields
 
-__all__ = ["DmpcParams", "MpcProblem", "MpcSolution", "build_problem", "dare"]
+__all__ = ["MPC_RULES", "DmpcParams", "MpcProblem", "MpcSolution", "build_problem", "dare"]
 
 
 @dataclass(frozen=True)
@@ -68,33 +68,25 @@ class DmpcParams:
     osqp_max_iter: int = 400
 
     def __post_init__(self):
-        if not (self.period > 0 and math.isfinite(self.period)):
-            raise ValueError(f"period must be positive, got {self.period}")
-        if int(self.horizon) != self.horizon or self.horizon < 1:
-            raise ValueError(f"horizon must be a positive integer, got {self.horizon}")
-        for name in ("y_ref_body", "y_ref_corner"):
-            if len(getattr(self, name)) != 3 or min(getattr(self, name)) <= 0:
-                raise ValueError(f"{name} must be three positive scales, got {getattr(self, name)}")
-        for name in ("u_ref", "u_max", "sd_max", "tdl_max", "r_corner", "omega_corner"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("omega_body", "soft_linear", "soft_quadratic", "k_uef", "coord_tol", "relaxation"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}")
-        if min(self.q_body) < 0 or min(self.q_corner) < 0:
-            raise ValueError("weights must be non-negative")
+        check_fields(self, MPC_RULES)
         if self.terminal not in ("lqr", "none"):
             raise ValueError(f"terminal must be 'lqr' or 'none', got {self.terminal!r}")
         if self.mode not in ("distributed", "centralised"):
             raise ValueError(f"mode must be 'distributed' or 'centralised', got {self.mode!r}")
-        if self.coord_iterations < 1 or self.osqp_max_iter < 1:
-            raise ValueError("coord_iterations and osqp_max_iter must be at least 1")
-        if self.relaxation > 2:
-            raise ValueError(f"relaxation must be at most 2, got {self.relaxation}")
-        if not 0.0 <= self.fast_mode_filter <= 1.0:
-            raise ValueError(f"fast_mode_filter must lie in [0, 1], got {self.fast_mode_filter}")
-        if not (self.fast_mode_cutoff > 0 and math.isfinite(self.fast_mode_cutoff)):
-            raise ValueError(f"fast_mode_cutoff must be positive, got {self.fast_mode_cutoff}")
+
+
+_POS, _NONNEG, _COUNT = Rule(POSITIVE), Rule(NON_NEGATIVE), Rule(Bounds(1.0), integer=True)
+#: The checks of the numeric :class:`DmpcParams` fields (its flags and names are checked apart).
+MPC_RULES = {
+    "period": _POS, "horizon": Rule(Bounds(1.0), integer=True, whole=True),
+    "q_body": Rule(NON_NEGATIVE, count=3), "q_corner": Rule(NON_NEGATIVE, count=3), "r_corner": _POS,
+    "omega_corner": _POS, "omega_body": _NONNEG, "y_ref_body": Rule(POSITIVE, count=3),
+    "y_ref_corner": Rule(POSITIVE, count=3), "u_ref": _POS, "u_max": _POS, "sd_max": _POS,
+    "tdl_max": _POS, "soft_linear": _NONNEG, "soft_quadratic": _NONNEG, "k_uef": _NONNEG,
+    "coord_iterations": _COUNT, "coord_tol": _NONNEG, "relaxation": Rule(Bounds(0.0, 2.0)),
+    "fast_mode_filter": Rule(Bounds(0.0, 1.0)), "fast_mode_cutoff": _POS, "osqp_eps_abs": _NONNEG,
+    "osqp_eps_rel": _NONNEG, "osqp_max_iter": _COUNT,
+}  # fmt: skip
 
 
 def dare(

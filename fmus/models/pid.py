@@ -14,17 +14,26 @@ integrator of the modes it carries.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .control import Measurement, SampledLaw
+from .params import NON_NEGATIVE, POSITIVE, Param, Rule, as_tuple, check_fields, fields_from_parameters, table
 from .vertical import VerticalParams
 
-__all__ = ["PidController", "PidParams", "MODES", "controller_from_parameters"]
+__all__ = ["PidController", "PidParams", "MODES", "PID_CONTROLLER_PARAMETERS", "controller_from_parameters"]
 
 MODES = ("heave", "pitch", "roll")
+_GAINS = Rule(NON_NEGATIVE, count=3)  # (Kp, Ki, Kd) of one mode
+_PID_RULES = {
+    "heave": _GAINS,
+    "pitch": _GAINS,
+    "roll": _GAINS,
+    "period": Rule(POSITIVE),
+    "u_max": Rule(POSITIVE),
+    "tracking_time": Rule(POSITIVE),
+}
 
 
 @dataclass(frozen=True)
@@ -41,14 +50,7 @@ class PidParams:
     tracking_time: float = 0.05
 
     def __post_init__(self):
-        for name in ("heave", "pitch", "roll"):
-            g = getattr(self, name)
-            if len(g) != 3 or not all(math.isfinite(v) and v >= 0 for v in g):
-                raise ValueError(f"{name} gains must be three finite non-negative values, got {g}")
-        for name in ("period", "u_max", "tracking_time"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive and finite, got {v}")
+        check_fields(self, _PID_RULES)
 
     def gains(self) -> np.ndarray:
         """(3, 3): rows heave, pitch, roll; columns Kp, Ki, Kd."""
@@ -94,15 +96,51 @@ class PidController:
         return f_sat.copy()
 
 
+# -- the PidController FMU's parameters ----------------------------------------------------------
+_D = PidParams()
+_UNITS = {  # mode: units of kp, ki, kd
+    "heave": ("N/m", "N/(m.s)", "N.s/m"),
+    "pitch": ("N.m/rad", "N.m/(rad.s)", "N.m.s/rad"),
+    "roll": ("N.m/rad", "N.m/(rad.s)", "N.m.s/rad"),
+}
+_GAIN_TEXT = ("Proportional gain", "Integral gain", "Derivative gain (on the measured rate)")
+
+#: The one parameter table of the PidController FMU: ``kp_<mode>``, ``ki_<mode>``, ``kd_<mode>``
+#: per mode, then the period, force limit and anti-windup time.
+PID_CONTROLLER_PARAMETERS = table(
+    *(
+        Param(
+            f"{k}_{m}",
+            f"{m}[{j}]",
+            "Real",
+            _UNITS[m][j],
+            f"{_GAIN_TEXT[j]}, {m}",
+            getattr(_D, m)[j],
+            NON_NEGATIVE,
+        )
+        for m in MODES
+        for j, k in enumerate(("kp", "ki", "kd"))
+    ),
+    Param(
+        "period", "period", "Real", "s", "Control period (sample-and-hold inside doStep)", _D.period, POSITIVE
+    ),
+    Param("u_max", "u_max", "Real", "N", "Actuator force limit |f_act| <= u_max", _D.u_max, POSITIVE),
+    Param(
+        "tracking_time",
+        "tracking_time",
+        "Real",
+        "s",
+        "Anti-windup back-calculation time",
+        _D.tracking_time,
+        POSITIVE,
+    ),
+)
+
+
 def controller_from_parameters(values) -> SampledLaw:
-    """The modal PID from flat parameters as the ``PidController`` FMU names them (``kp_<mode>``,
-    ``ki_<mode>``, ``kd_<mode>`` for heave, pitch, roll; ``period``, ``u_max``,
-    ``tracking_time``), with its sample period: what the FMU and the monolithic reference run."""
-    gains = {m: tuple(float(values[f"{k}_{m}"]) for k in ("kp", "ki", "kd")) for m in MODES}
-    params = PidParams(
-        **gains,
-        period=float(values["period"]),
-        u_max=float(values["u_max"]),
-        tracking_time=float(values["tracking_time"]),
-    )
+    """The modal PID from flat parameters as the ``PidController`` FMU names them
+    (:data:`PID_CONTROLLER_PARAMETERS`), with its sample period: what the FMU and the monolithic
+    reference run."""
+    kw = fields_from_parameters(PID_CONTROLLER_PARAMETERS, values)
+    params = PidParams(**{k: as_tuple(v, 3) if k in MODES else v for k, v in kw.items()})
     return SampledLaw(PidController(params), params.period)

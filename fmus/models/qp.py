@@ -1,7 +1,7 @@
 """OSQP for the suspension MPC: one soft-constrained QP per corner (or one centralised), set up
 once, warm-started, updated with new vectors in place, deterministic settings.
 
-A :class:`SoftQp` pickles (an FMU state, fmus/slaves/base.py): OSQP's workspace cannot be read,
+A :class:`SoftQp` pickles (an FMU state, fmus/slaves/state.py): OSQP's workspace cannot be read,
 so the solver is rebuilt from its setup data, its current step size rho set, and the warm start
 made exact by construction: each control period starts (:meth:`SoftQp.resume`) from the last
 solution's primal and dual (primal zero after a failure), which a state carries as plain arrays,

@@ -34,16 +34,18 @@ Construction (see ``docs/model.md``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .jit import kernel
+from .params import NON_NEGATIVE, POSITIVE, Bounds, Param, Rule, check_fields, table
 
 __all__ = [
     "COHERENCE_MODELS",
     "ISO8608_GD_N0",
     "ROAD_CLASSES",
+    "ROAD_PARAMETERS",
     "RoadProfile",
     "RoadSpec",
     "iso8608_psd",
@@ -62,15 +64,13 @@ ROAD_CLASSES: str = "ABCDEFGH"
 COHERENCE_MODELS: tuple[str, ...] = ("independent", "constant", "isotropic")
 
 
-def _check_real(name: str, value, *, lo: float | None = None, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        raise ValueError(f"{name} must be {'>' if lo_open else '>='} {lo}, got {value!r}")
-    return v
+_ROAD_RULES = {
+    "gd_n0": Rule(NON_NEGATIVE), "n0": Rule(POSITIVE), "waviness": Rule(POSITIVE),
+    "n_min": Rule(POSITIVE), "n_max": Rule(POSITIVE), "length": Rule(POSITIVE),
+    "seed": Rule(NON_NEGATIVE, integer=True), "coherence": Rule(Bounds(0.0, 1.0)),
+    "track_spacing": Rule(POSITIVE), "lead_in": Rule(POSITIVE), "grid_step": Rule(POSITIVE),
+}  # fmt: skip
+_ROAD_RULES_BY_CLASS = {k: r for k, r in _ROAD_RULES.items() if k != "gd_n0"}  # gd_n0 None: the class's
 
 
 @dataclass(frozen=True)
@@ -108,30 +108,16 @@ class RoadSpec:
     def __post_init__(self):
         if not isinstance(self.road_class, str) or self.road_class not in ISO8608_GD_N0:
             raise ValueError(f"road_class must be one of {list(ISO8608_GD_N0)}, got {self.road_class!r}")
-        if self.gd_n0 is not None:
-            _check_real("gd_n0", self.gd_n0, lo=0.0)
-        _check_real("n0", self.n0, lo=0.0, lo_open=True)
-        _check_real("waviness", self.waviness, lo=0.0, lo_open=True)
-        _check_real("n_min", self.n_min, lo=0.0, lo_open=True)
-        _check_real("n_max", self.n_max, lo=0.0, lo_open=True)
-        if not self.n_max > self.n_min:
-            raise ValueError(f"n_max must exceed n_min, got n_min={self.n_min!r}, n_max={self.n_max!r}")
-        _check_real("length", self.length, lo=0.0, lo_open=True)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        c = _check_real("coherence", self.coherence, lo=0.0)
-        if c > 1.0:
-            raise ValueError(f"coherence must be in [0, 1], got {self.coherence!r}")
         if not isinstance(self.coherence_model, str) or self.coherence_model not in COHERENCE_MODELS:
             raise ValueError(
                 f"coherence_model must be one of {list(COHERENCE_MODELS)}, got {self.coherence_model!r}"
             )
-        _check_real("track_spacing", self.track_spacing, lo=0.0, lo_open=True)
-        _check_real("lead_in", self.lead_in, lo=0.0, lo_open=True)
+        check_fields(self, _ROAD_RULES if self.gd_n0 is not None else _ROAD_RULES_BY_CLASS)
+        if not self.n_max > self.n_min:
+            raise ValueError(f"n_max must exceed n_min, got n_min={self.n_min!r}, n_max={self.n_max!r}")
         if not self.lead_in < self.length:
             raise ValueError(f"lead_in must be shorter than length={self.length!r}, got {self.lead_in!r}")
-        h = _check_real("grid_step", self.grid_step, lo=0.0, lo_open=True)
-        if h > 1.0 / (8.0 * self.n_max):
+        if self.grid_step > 1.0 / (8.0 * self.n_max):
             raise ValueError(
                 f"grid_step must be <= 1/(8*n_max) = {1.0 / (8.0 * self.n_max):.4g} m, got {self.grid_step!r}"
             )
@@ -370,21 +356,55 @@ def corner_road(table, inv_h, last, s_front, wheelbase, z, dz):
 
 
 # -- FMU-friendly flat parameters -------------------------------------------------------------
-_ROAD_PARAMS = {
-    "road_class": "road_class",
-    "road_gd_n0": "gd_n0",
-    "road_n0": "n0",
-    "road_waviness": "waviness",
-    "road_n_min": "n_min",
-    "road_n_max": "n_max",
-    "road_length": "length",
-    "road_seed": "seed",
-    "road_coherence_model": "coherence_model",
-    "road_coherence": "coherence",
-    "road_track_spacing": "track_spacing",
-    "road_lead_in": "lead_in",
-    "road_grid_step": "grid_step",
-}
+def _param(name: str, field: str, kind: str, unit: str | None, text: str) -> Param:
+    rule = _ROAD_RULES.get(field)
+    return Param(name, field, kind, unit, text, None, rule.bounds if rule else None)
+
+
+# name, RoadSpec field, FMI type, unit, description; defaults below (road_to_parameters(RoadSpec()))
+_ROAD_FIELDS = table(
+    _param(
+        "road_class",
+        "road_class",
+        "Integer",
+        None,
+        "ISO 8608 road class as index 0..7 = A..H (used when road_gd_n0 = -1)",
+    ),
+    _param(
+        "road_gd_n0",
+        "gd_n0",
+        "Real",
+        "m3",
+        "ISO 8608 displacement PSD Gd(n0); -1 takes the class value, 0 a flat road",
+    ),
+    _param("road_n0", "n0", "Real", "1/m", "Reference spatial frequency n0 of the PSD (cycles/m)"),
+    _param("road_waviness", "waviness", "Real", "1", "Waviness w of the PSD Gd(n0)*(n/n0)^-w"),
+    _param("road_n_min", "n_min", "Real", "1/m", "Lowest generated spatial frequency (cycles/m)"),
+    _param("road_n_max", "n_max", "Real", "1/m", "Highest generated spatial frequency (cycles/m)"),
+    _param("road_length", "length", "Real", "m", "Road length; driving beyond it fails the step"),
+    _param("road_seed", "seed", "Integer", None, "Seed of the random phases (same seed: same road)"),
+    _param(
+        "road_coherence_model",
+        "coherence_model",
+        "Integer",
+        None,
+        "Left/right track coherence model: 0 independent, 1 constant road_coherence, "
+        "2 isotropic surface (coherence falling with n*road_track_spacing; Kamash & Robson)",
+    ),
+    _param(
+        "road_coherence",
+        "coherence",
+        "Real",
+        "1",
+        "Left/right coherence of road_coherence_model 1: 0 independent .. 1 identical",
+    ),
+    _param("road_track_spacing", "track_spacing", "Real", "m", "Distance of the two wheel paths (model 2)"),
+    _param(
+        "road_lead_in", "lead_in", "Real", "m", "Length of the smooth fade-in after the flat start at s = 0"
+    ),
+    _param("road_grid_step", "grid_step", "Real", "m", "Interpolation grid step of the profile"),
+)
+_ROAD_PARAMS = {name: p.field for name, p in _ROAD_FIELDS.items()}
 
 
 def road_to_parameters(spec: RoadSpec) -> dict[str, float | int]:
@@ -441,3 +461,12 @@ def road_from_parameters(d: dict[str, float | int]) -> RoadSpec:
             kw[field_name] = v
     assert {f.name for f in fields(RoadSpec)} == set(kw)
     return RoadSpec(**kw)
+
+
+#: The road's FMU parameters (a part of VehicleRoad's table), starting at the default RoadSpec.
+ROAD_PARAMETERS = table(
+    *(
+        replace(p, default=v)
+        for p, v in zip(_ROAD_FIELDS.values(), road_to_parameters(RoadSpec()).values(), strict=True)
+    )
+)

@@ -26,19 +26,22 @@ The analysis window (:meth:`Scenario.analysis_window`) for RMS metrics:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
 from .jit import elementwise, kernel
+from .params import NON_NEGATIVE, POSITIVE, Param, Rule, check_fields, table
 
 __all__ = [
     "interp1",
     "CONSTANT_SETTLE",
+    "DEFAULT_SCENARIO",
     "FISHHOOK_AMPLITUDE",
     "FISHHOOK_STEER_RATE",
     "KIND_CODES",
     "PAPER_SCENARIOS",
+    "SCENARIO_PARAMETERS",
     "Scenario",
     "scenario_from_parameters",
     "scenario_to_parameters",
@@ -67,6 +70,11 @@ _FLOAT_FIELDS = (
     "steer_hold",
     "duration",
 )
+# every float field is stored as a float; all but the signed steer amplitude are >= 0
+_SCENARIO_RULES = {f: Rule(NON_NEGATIVE, convert=True) for f in _FLOAT_FIELDS} | {
+    "steer_amplitude": Rule(convert=True),
+    "duration": Rule(POSITIVE, convert=True),
+}
 
 
 @dataclass(frozen=True)
@@ -99,18 +107,7 @@ class Scenario:
             raise ValueError(f"name must be a string, got {self.name!r}")
         if self.kind not in KIND_CODES:
             raise ValueError(f"kind must be one of {list(KIND_CODES)}, got {self.kind!r}")
-        for f in _FLOAT_FIELDS:
-            v = getattr(self, f)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
-                raise ValueError(f"{f} must be a real number, got {v!r}")
-            if not math.isfinite(v):
-                raise ValueError(f"{f} must be finite, got {v!r}")
-            object.__setattr__(self, f, float(v))
-        for f in _FLOAT_FIELDS:
-            if f != "steer_amplitude" and getattr(self, f) < 0.0:
-                raise ValueError(f"{f} must be >= 0, got {getattr(self, f)!r}")
-        if self.duration <= 0.0:
-            raise ValueError(f"duration must be > 0, got {self.duration!r}")
+        check_fields(self, _SCENARIO_RULES)
         if self.kind == "ramp":
             if self.accel <= 0.0:
                 raise ValueError(f"accel must be > 0 for a ramp, got {self.accel!r}")
@@ -309,7 +306,33 @@ PAPER_SCENARIOS: dict[str, Scenario] = _paper_scenarios()
 
 
 # -- FMU-friendly flat parameters -------------------------------------------------------------
-_PARAM_KEYS = ("scenario_kind", *_FLOAT_FIELDS)
+#: The scenario the VehicleRoad FMU runs unless its parameters say otherwise.
+DEFAULT_SCENARIO = "const_20"
+
+
+def _param(name: str, unit: str | None, text: str) -> Param:
+    rule = _SCENARIO_RULES.get(name)
+    kind = "Integer" if name == "scenario_kind" else "Real"
+    field = "kind" if name == "scenario_kind" else name
+    return Param(name, field, kind, unit, text, None, rule.bounds if rule else None)
+
+
+# name, unit, description (the fields are the Scenario's, ``scenario_kind`` its ``kind``)
+_SCENARIO_FIELDS = table(
+    _param("scenario_kind", None, "Driving scenario: 0 constant speed, 1 speed ramp, 2 fishhook steer"),
+    _param("v_start", "m/s", "Initial reference speed (the vehicle starts in steady state at it)"),
+    _param("v_end", "m/s", "Final reference speed (= v_start unless ramp)"),
+    _param("accel", "m/s2", "Magnitude of the speed ramp's acceleration (ramp only)"),
+    _param("hold_time", "s", "Time at v_end after the ramp"),
+    _param("pre_time", "s", "Time at v_start before the ramp"),
+    _param("steer_amplitude", "rad", "Fishhook front-wheel steer amplitude (sign = first direction, + left)"),
+    _param("steer_rate", "rad/s", "Fishhook front-wheel steer rate"),
+    _param("steer_start", "s", "Time the fishhook steer starts"),
+    _param("steer_dwell", "s", "Fishhook dwell at the first amplitude"),
+    _param("steer_hold", "s", "Fishhook hold at the counter-steer amplitude"),
+    _param("duration", "s", "Length of the scenario (references hold their last value after it)"),
+)
+_PARAM_KEYS = tuple(_SCENARIO_FIELDS)
 
 
 def scenario_to_parameters(s: Scenario) -> dict[str, float | int]:
@@ -354,3 +377,16 @@ def scenario_from_parameters(d: dict[str, float | int], *, name: str | None = No
 
 def _same_parameters(a: Scenario, b: Scenario) -> bool:
     return all(getattr(a, f.name) == getattr(b, f.name) for f in fields(Scenario) if f.name != "name")
+
+
+#: The scenario's FMU parameters (a part of VehicleRoad's table), starting at :data:`DEFAULT_SCENARIO`.
+SCENARIO_PARAMETERS = table(
+    *(
+        replace(p, default=v)
+        for p, v in zip(
+            _SCENARIO_FIELDS.values(),
+            scenario_to_parameters(PAPER_SCENARIOS[DEFAULT_SCENARIO]).values(),
+            strict=True,
+        )
+    )
+)

@@ -34,14 +34,16 @@ wheel-spin equation stiff at low speed (dF_x/dω = K_x·R/V).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from .jit import elementwise, kernel
+from .params import NON_NEGATIVE, POSITIVE, Bounds, Rule, check_fields
 from .roots import bisect_root
 
 __all__ = [
+    "MF_RULES",
     "MagicFormula",
     "cornering_stiffness",
     "longitudinal_stiffness",
@@ -59,6 +61,15 @@ __all__ = [
 ]
 
 _SMALL = 8  # up to this many wheels slip's scalar (pure Python) kernel is faster than numpy
+
+_SHAPE = Rule(Bounds(1.0, 2.0, lo_open=True, hi_open=True))  # 1 < C < 2: the force has a peak
+MF_RULES = {
+    "fz0": Rule(POSITIVE), "mu_x": Rule(POSITIVE), "mu_y": Rule(POSITIVE),
+    "mu_load": Rule(Bounds(-1.0, 1.0, lo_open=True, hi_open=True)), "c_x": _SHAPE, "c_y": _SHAPE,
+    "e_x": Rule(), "e_y": Rule(), "k_x": Rule(POSITIVE), "k_y1": Rule(POSITIVE), "k_y2": Rule(POSITIVE),
+    "rolling_resistance": Rule(NON_NEGATIVE), "sigma_kappa": Rule(POSITIVE),
+    "sigma_alpha": Rule(POSITIVE), "v_low": Rule(POSITIVE),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -93,24 +104,9 @@ class MagicFormula:
     v_low: float = 0.5
 
     def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
-                raise ValueError(f"{f.name} must be a real number, got {v!r}")
-            if not math.isfinite(v):
-                raise ValueError(f"{f.name} must be finite, got {v!r}")
-        positive = ("fz0", "mu_x", "mu_y", "k_x", "k_y1", "k_y2", "sigma_kappa", "sigma_alpha", "v_low")
-        for name in positive:
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if self.rolling_resistance < 0.0:
-            raise ValueError(f"rolling_resistance must be >= 0, got {self.rolling_resistance!r}")
-        if not -1.0 < self.mu_load < 1.0:
-            raise ValueError(f"mu_load must be in (-1, 1), got {self.mu_load!r}")
+        check_fields(self, MF_RULES)
         for c, e in (("c_x", "e_x"), ("c_y", "e_y")):
             cv, ev = getattr(self, c), getattr(self, e)
-            if not 1.0 < cv < 2.0:
-                raise ValueError(f"{c} must be in (1, 2) for a force peak, got {cv!r}")
             # E < 1 keeps the curve single-valued; E > −(1 + C²/2) keeps it concave at zero slip,
             # which the combined-slip reduction relies on.
             if not -(1.0 + cv * cv / 2.0) < ev < 1.0:

@@ -35,15 +35,17 @@ functions the nonlinear vehicle integrates -- on unit vectors, so nothing is typ
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from .jit import elementwise, kernel
+from .params import NON_NEGATIVE, POSITIVE, Rule, check_fields
 
 __all__ = [
     "CORNERS",
+    "VERTICAL_RULES",
     "GRAVITY",
     "VerticalParams",
     "StaticLoads",
@@ -99,12 +101,14 @@ def _readonly(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
-def _corner_array(name: str, value) -> np.ndarray:
-    arr = np.array(np.broadcast_to(np.asarray(value, dtype=float), (4,)))
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    arr.setflags(write=False)
-    return arr
+_SCALAR, _POSITIVE = Rule(convert=True), Rule(POSITIVE, convert=True)
+_CORNER = Rule(POSITIVE, corners=True)  # a scalar broadcast to the four corners, read-only
+VERTICAL_RULES = {
+    "m_c": _POSITIVE, "m_s": _CORNER, "m_r": _CORNER, "I_x": _POSITIVE, "I_y": _POSITIVE,
+    "I_z": _POSITIVE, "k_s": _CORNER, "c_s": Rule(NON_NEGATIVE, corners=True), "k_r": _CORNER,
+    "k_t": _CORNER, "T_f": _POSITIVE, "T_r": _POSITIVE, "a": _POSITIVE, "b": _POSITIVE,
+    "h_pc": _SCALAR, "h_rc": _SCALAR, "h_c": _POSITIVE, "g": _POSITIVE,
+}  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,22 +140,7 @@ class VerticalParams:
     g: float = GRAVITY
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("m_s", "m_r", "k_s", "c_s", "k_r", "k_t"):
-                object.__setattr__(self, f.name, _corner_array(f.name, value))
-            else:
-                if not np.isfinite(float(value)):
-                    raise ValueError(f"{f.name} must be finite, got {value!r}")
-                object.__setattr__(self, f.name, float(value))
-        for name in ("m_c", "I_x", "I_y", "I_z", "T_f", "T_r", "a", "b", "h_c", "g"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("m_s", "m_r", "k_s", "k_r", "k_t"):
-            if np.any(getattr(self, name) <= 0):
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if np.any(self.c_s < 0):
-            raise ValueError(f"c_s must be non-negative, got {self.c_s!r}")
+        check_fields(self, VERTICAL_RULES)
 
     @property
     def wheelbase(self) -> float:

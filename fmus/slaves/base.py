@@ -1,9 +1,8 @@
-"""Common base of every iwm-cosim slave: variable declaration and a complete FMI 2.0 description.
+"""Common base of every iwm-cosim slave: declaring variables and the FMI get/set/step path.
 
-pythonfmu 0.7.0 writes no units, no ``ModelStructure/InitialUnknowns`` and no output dependencies.
-:class:`IwmSlave` declares every variable with its unit, description and input dependencies and
-writes the whole ``modelDescription.xml`` itself (:meth:`IwmSlave.to_xml`, called by pythonfmu at
-build time).
+:class:`IwmSlave` declares every variable with its unit, description and input dependencies
+(:class:`~fmus.slaves.variables.Var`) and writes the whole ``modelDescription.xml`` itself
+(:mod:`fmus.slaves.description`); its FMU state is :mod:`fmus.slaves.state`'s.
 
 Direct feedthrough: setting an input marks the slave stale; reading an output refreshes it first
 (:meth:`IwmSlave.update_outputs`), so outputs always reflect the inputs set at the current
@@ -20,29 +19,13 @@ crashes the host later. A refused value (non-finite input or parameter, a parame
 initialization), invalid parameters or a failing step are logged with status error, naming the
 instance and variable, and mark the instance failed: every later ``fmi2DoStep`` returns
 ``fmi2Discard`` with the reason, and outputs read as NaN.
-
-FMU state (``fmi2GetFMUstate``/``fmi2SetFMUstate``/``fmi2SerializeFMUstate``): pythonfmu 0.7.0
-keeps whatever ``_get_fmu_state`` returns as the opaque ``fmi2FMUstate`` and hands it back to
-``_set_fmu_state``; its serialization calls the class's ``_fmu_state_to_bytes`` and
-``_fmu_state_from_bytes``. Here a state is an :class:`FmuState`: the pickled instance attributes
-(everything but the declaration structure: the model objects, the controller's memory, the
-parameters, flags, the failure) and a copy of the buffer :attr:`IwmSlave.reals` (inputs, outputs,
-locals), pickled by :func:`dump_state`, which keeps numpy views views of the same memory. Model
-objects that hold something pickle cannot capture (OSQP's solver) define ``__getstate__`` and
-``__setstate__`` themselves (fmus/models/qp.py). States carry the FMU's package and variable
-signature; one from another FMU, or bytes that are not a state, are refused (logged as an error,
-instance failed). Deserializing unpickles: load only states this FMU serialized.
 """
 
 from __future__ import annotations
 
-import datetime
-import io
 import math
-import pickle
-import uuid
-from dataclasses import dataclass, field
-from xml.etree.ElementTree import Element, SubElement
+from collections.abc import Mapping
+from xml.etree.ElementTree import Element
 
 import numpy as np
 from pythonfmu import Fmi2Slave
@@ -50,11 +33,13 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
 from pythonfmu.variables import Boolean, Integer, Real
 
 from ..models import jit
-from .units import UNITS, base_unit_exponents
+from ..models.params import Param
+from .description import model_description
+from .state import FmuState, dump_state, load_state
+from .units import UNITS
+from .variables import Var, buffer_property, zero_of
 
-__all__ = ["FmuState", "IwmSlave", "Var", "dump_state", "load_state"]
-
-GENERATION_TOOL = "iwm-cosim fmus/build.py (pythonfmu 0.7.0 runtime)"
+__all__ = ["IwmSlave"]
 
 # Instance attributes that are the declaration structure (fixed at instantiation, or caches of it),
 # not state: an FMU state carries every other attribute.
@@ -66,93 +51,6 @@ _STRUCTURE = frozenset(
         "_warned",
     )
 )  # fmt: skip
-_STATE_MAGIC = b"iwm-cosim FMU state 1\n"
-
-
-class _ViewPickler(pickle.Pickler):
-    """Pickles a numpy view as (its root array, offset, shape, strides), so that arrays sharing
-    memory still share it after unpickling (a model keeps views of its state vector)."""
-
-    def reducer_override(self, obj):
-        if type(obj) is np.ndarray and isinstance(obj.base, np.ndarray):
-            root = obj.base
-            while isinstance(root.base, np.ndarray):
-                root = root.base
-            # root: the array the view rests on; its own base, if any, is no array (an unpickled
-            # array may keep its data in the pickle's bytes), so a restored instance's views are
-            # views in its next state too
-            offset = obj.__array_interface__["data"][0] - root.__array_interface__["data"][0]
-            return _rebuild_view, (root, offset, obj.shape, obj.strides, obj.dtype, obj.flags.writeable)
-        if type(obj) is memoryview and isinstance(obj.obj, np.ndarray) and obj.nbytes == obj.obj.nbytes:
-            # jit.view on the plain-Python path: a memoryview of a whole array
-            return memoryview, (obj.obj,)
-        return NotImplemented
-
-
-def _rebuild_view(root, offset, shape, strides, dtype, writeable):
-    out = np.ndarray(shape, dtype, buffer=root, offset=offset, strides=strides)
-    out.flags.writeable = writeable
-    return out
-
-
-def dump_state(obj) -> bytes:
-    """Pickle ``obj`` keeping numpy views (and whole-array memoryviews) aliased to their arrays."""
-    buf = io.BytesIO()
-    # protocol 4, not 5: from protocol 5 an unpickled array rests on a memoryview of a bytearray,
-    # and a view rebuilt on it (np.ndarray(buffer=root)) does not have it as its base
-    _ViewPickler(buf, protocol=4).dump(obj)
-    return buf.getvalue()
-
-
-def load_state(data: bytes):
-    """The object :func:`dump_state` pickled."""
-    return pickle.loads(data)
-
-
-@dataclass(frozen=True)
-class FmuState:
-    """One saved FMU state: ``signature`` names the FMU (bundle package and variables), ``data``
-    the pickled attributes and buffer; ``error`` says why a deserialized state is unusable."""
-
-    signature: str
-    data: bytes
-    error: str | None = None
-
-    def to_bytes(self) -> bytes:
-        sig = self.signature.encode()
-        return _STATE_MAGIC + len(sig).to_bytes(4, "little") + sig + self.data
-
-    @classmethod
-    def from_bytes(cls, raw: bytes) -> FmuState:
-        """The state serialized by :meth:`to_bytes`; never raises (an unusable one has ``error``)."""
-        raw = bytes(raw)
-        head = len(_STATE_MAGIC)
-        if not raw.startswith(_STATE_MAGIC) or len(raw) < head + 4:
-            return cls("", b"", f"{len(raw)} bytes that are not a serialized iwm-cosim FMU state")
-        n = int.from_bytes(raw[head : head + 4], "little")
-        try:
-            sig = raw[head + 4 : head + 4 + n].decode()
-        except UnicodeDecodeError:
-            return cls("", b"", "a serialized FMU state with a corrupt signature")
-        return cls(sig, raw[head + 4 + n :])
-
-
-@dataclass
-class Var:
-    """One declared FMI variable (the information pythonfmu cannot carry)."""
-
-    name: str
-    kind: str  # 'Real', 'Integer', 'Boolean'
-    causality: str  # 'parameter', 'input', 'output', 'local'
-    variability: str
-    unit: str | None
-    description: str
-    start: float | int | bool | None
-    depends: tuple[str, ...] | None = None  # inputs an output depends on (None = all inputs)
-    minimum: float | None = None
-    maximum: float | None = None
-    vr: int = -1
-    fmi: object = field(default=None, repr=False)
 
 
 class IwmSlave(Fmi2Slave):
@@ -261,7 +159,7 @@ class IwmSlave(Fmi2Slave):
         vr = len(self._reals)
         buffered = kind == "Real" and causality != "parameter"
         if buffered:
-            _buffer_property(type(self), name, vr)
+            buffer_property(type(self), name, vr)
             self._reals.append(float(start) if start is not None else 0.0)
             self._buffered.add(vr)
             if causality == "output":
@@ -271,7 +169,7 @@ class IwmSlave(Fmi2Slave):
             if causality in ("parameter", "input"):
                 setattr(self, name, start)
             elif not hasattr(self, name):
-                setattr(self, name, start if start is not None else _zero(kind))
+                setattr(self, name, start if start is not None else zero_of(kind))
         var = Var(
             name,
             kind,
@@ -336,6 +234,15 @@ class IwmSlave(Fmi2Slave):
                     self._inputs_set.add(self.declared[name].vr)
 
         return put
+
+    def declare_parameters(self, params: Mapping[str, Param]) -> None:
+        """Declare the FMI parameters of a model's table (:mod:`fmus.models.params`), in its order."""
+        for p in params.values():
+            self.declare(p.name, "parameter", p.unit, p.description, start=p.default, kind=p.kind)
+
+    def parameter_values(self, params: Mapping[str, Param]) -> dict:
+        """The current values of a table's parameters, by name (what ``*_from_parameters`` takes)."""
+        return {name: getattr(self, name) for name in params}
 
     def input_was_set(self, name: str) -> bool:
         """Whether the host has set input ``name`` since instantiation, or in the run an FMU state
@@ -539,164 +446,11 @@ class IwmSlave(Fmi2Slave):
     # -- model description --------------------------------------------------------------------
     def to_xml(self, model_options: dict | None = None) -> Element:
         """The complete FMI 2.0 co-simulation modelDescription of this slave."""
-        variables = list(self.declared.values())
-        now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-        root = Element(
-            "fmiModelDescription",
-            dict(
-                fmiVersion="2.0",
-                modelName=self.modelName,
-                guid="{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "iwm-cosim/" + self._signature())) + "}",
-                description=self.model_description,
-                author=self.author,
-                version=self.version,
-                license=self.license,
-                generationTool=GENERATION_TOOL,
-                generationDateAndTime=now,
-                variableNamingConvention="structured",
-                numberOfEventIndicators="0",
-            ),
-        )
-        SubElement(
-            root,
-            "CoSimulation",
-            dict(
-                modelIdentifier=self.modelName,
-                needsExecutionTool="true",
-                canHandleVariableCommunicationStepSize="true",
-                canInterpolateInputs="false",
-                canBeInstantiatedOnlyOncePerProcess="false",
-                canNotUseMemoryManagementFunctions="true",
-                canGetAndSetFMUstate="true",
-                canSerializeFMUstate="true",
-            ),
-        )
-        units = sorted({v.unit for v in variables if v.unit is not None})
-        if units:
-            defs = SubElement(root, "UnitDefinitions")
-            for unit in units:
-                u = SubElement(defs, "Unit", dict(name=unit))
-                exps = base_unit_exponents(unit)
-                SubElement(u, "BaseUnit", {k: str(e) for k, e in exps.items() if e})
-        cats = SubElement(root, "LogCategories")
-        for name, text in self.log_categories.items():
-            SubElement(cats, "Category", dict(name=name, description=text))
-        SubElement(
-            root,
-            "DefaultExperiment",
-            dict(
-                startTime=repr(float(self.default_start)),
-                stopTime=repr(float(self.default_stop)),
-                stepSize=repr(float(self.default_step)),
-            ),
-        )
-        mv = SubElement(root, "ModelVariables")
-        index = {}
-        for i, v in enumerate(sorted(variables, key=lambda v: v.vr), start=1):
-            index[v.name] = i
-            attrs = dict(
-                name=v.name,
-                valueReference=str(v.vr),
-                description=v.description,
-                causality=v.causality,
-                variability=v.variability,
-            )
-            initial = _initial(v)
-            if initial:
-                attrs["initial"] = initial
-            sv = SubElement(mv, "ScalarVariable", attrs)
-            tattrs = {}
-            if v.unit is not None:
-                tattrs["unit"] = v.unit
-            if v.minimum is not None:
-                tattrs["min"] = repr(float(v.minimum))
-            if v.maximum is not None:
-                tattrs["max"] = repr(float(v.maximum))
-            if initial in ("exact", "approx") or v.causality == "input":
-                tattrs["start"] = _format(v.kind, v.start)
-            SubElement(sv, v.kind, tattrs)
-        inputs = [v for v in variables if v.causality == "input"]
-        params = [v for v in variables if v.causality == "parameter"]
-        ms = SubElement(root, "ModelStructure")
-        outputs = sorted((v for v in variables if v.causality == "output"), key=lambda v: v.vr)
-        if outputs:
-            node = SubElement(ms, "Outputs")
-            for v in outputs:
-                deps = self._dependencies(v, inputs)
-                SubElement(node, "Unknown", _unknown(index[v.name], [index[d] for d in deps]))
-            init = [v for v in outputs if _initial(v) == "calculated"]
-            if init:
-                node = SubElement(ms, "InitialUnknowns")
-                for v in init:
-                    deps = [index[d] for d in self._dependencies(v, inputs)]
-                    deps += [index[p.name] for p in params]
-                    SubElement(node, "Unknown", _unknown(index[v.name], sorted(deps)))
-        return root
-
-    def _dependencies(self, var: Var, inputs: list[Var]) -> list[str]:
-        if var.depends is None:
-            return [i.name for i in inputs]
-        known = {i.name for i in inputs}
-        unknown = [d for d in var.depends if d not in known]
-        if unknown:
-            raise ValueError(f"output {var.name!r} depends on undeclared inputs {unknown}")
-        return list(var.depends)
+        return model_description(self)
 
     def _signature(self) -> str:
+        """The variables as the guid and FMU states identify them."""
         parts = [self.modelName, self.version]
         for v in sorted(self.declared.values(), key=lambda v: v.vr):
             parts.append(f"{v.vr}:{v.name}:{v.kind}:{v.causality}:{v.unit}")
         return "|".join(parts)
-
-
-def _buffer_property(cls: type, name: str, vr: int) -> None:
-    """Make attribute ``name`` of ``cls`` a property onto ``reals[vr]`` (once per class: every
-    instance declares the same variables in the same order)."""
-    existing = cls.__dict__.get(name)
-    if isinstance(existing, property):
-        if getattr(existing, "vr", None) != vr:
-            raise RuntimeError(f"{cls.__name__}.{name}: value reference {vr} differs between instances")
-        return
-
-    def get(self):
-        return float(self._reals[vr])
-
-    def put(self, value):
-        self._reals[vr] = value
-
-    prop = _RealProperty(get, put, doc=f"Real variable {name!r} (value reference {vr})")
-    prop.vr = vr
-    setattr(cls, name, prop)
-
-
-class _RealProperty(property):
-    """A property onto the buffer that remembers its value reference."""
-
-
-def _zero(kind: str):
-    return {"Real": 0.0, "Integer": 0, "Boolean": False}[kind]
-
-
-def _initial(v: Var) -> str | None:
-    if v.causality == "parameter":
-        return "exact"
-    if v.causality == "output":
-        return "calculated"
-    if v.causality == "local":
-        return "calculated"
-    return None
-
-
-def _format(kind: str, value) -> str:
-    if kind == "Real":
-        return repr(float(value))
-    if kind == "Boolean":
-        return "true" if value else "false"
-    return str(int(value))
-
-
-def _unknown(index: int, deps: list[int]) -> dict:
-    attrs = {"index": str(index), "dependencies": " ".join(str(d) for d in deps)}
-    if deps:
-        attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
-    return attrs

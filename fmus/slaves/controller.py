@@ -10,7 +10,8 @@ input.
 
 from __future__ import annotations
 
-from ..models.control import BODY_INPUTS, CORNER_INPUTS, CORNERS, Measurement, SampledController
+from ..models.control import BODY_INPUTS, CORNER_INPUTS, Measurement, SampledController
+from ..models.vertical import CORNERS
 from .base import IwmSlave
 
 __all__ = ["ControllerSlave"]

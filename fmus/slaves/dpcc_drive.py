@@ -9,35 +9,10 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from ..models.drive import DRIVE_PARAMETERS, DpccDriveModel, DriveOutputs, DriveParams, drive_from_parameters
+from ..models.drive import DPCC_DRIVE_PARAMETERS, DpccDriveModel, DriveOutputs, drive_from_parameters
 from .base import IwmSlave
 
 __all__ = ["DpccDrive"]
-
-# DriveParams field -> (unit, description); 'predictor' stays at its default ('exact')
-PARAMETERS: dict[str, tuple[str | None, str]] = {
-    "r_s": ("Ohm", "Stator phase resistance (Table A2)"),
-    "l_s": ("H", "Stator inductance L_d = L_q (Table A2 self-inductance)"),
-    "pole_pairs": (None, "Number of pole pairs p (dimensionless; 51-slot/46-pole motor)"),
-    "psi_f": ("Wb", "PM flux-linkage amplitude per phase; default from the Table A1 geometry (motor.py)"),
-    "ts": ("s", "Control period of the speed and current loops (sampling and PWM period)"),
-    "v_dc": ("V", "DC-bus voltage; |u_dq| <= v_dc/sqrt(3) (circle inscribed in the SVPWM hexagon)"),
-    "i_max": ("A", "Current limit on |i_dq| (phase peak)"),
-    "u_margin": ("1", "Share of the voltage limit the steady-state current reference may use"),
-    "wheel_radius": ("m", "Wheel radius converting the speed loop's force demand to torque"),
-    "kp_speed": ("N.s/m", "Speed-PI proportional gain (tyre force per m/s of speed error)"),
-    "ki_speed": ("N/m", "Speed-PI integral gain (tyre force per m of integrated speed error)"),
-    "ff_mass": ("kg", "Feed-forward mass: force demand += ff_mass * filtered d(v_ref)/dt"),
-    "road_force": ("N", "Rolling-resistance feed-forward per wheel (smooth sign of v_ref)"),
-    "road_drag": (
-        "N.s2/m2",
-        "Aerodynamic-drag feed-forward per wheel: force demand += road_drag*v_ref*|v_ref|",
-    ),
-    "tau_ff": ("s", "Time constant of the filter that differentiates v_ref for the feed-forward"),
-    "dob_gain": ("1", "Gain of the current loop's voltage-disturbance observer, 0..1 (0: plain deadbeat)"),
-    "l_ctrl_factor": ("1", "Controller's inductance estimate relative to l_s (robustness studies)"),
-    "r_ctrl_factor": ("1", "Controller's resistance estimate relative to r_s (robustness studies)"),
-}
 
 OUTPUTS: dict[str, tuple[str, str]] = {
     "torque": ("N.m", "Electromagnetic torque on the rotor, 1.5*p*psi_f*i_q (positive drives forward)"),
@@ -53,8 +28,6 @@ OUTPUTS: dict[str, tuple[str, str]] = {
 }
 
 
-if set(PARAMETERS) != set(DRIVE_PARAMETERS):
-    raise ImportError("DpccDrive's parameter table disagrees with fmus.models.drive's names")
 if tuple(OUTPUTS) != tuple(f.name for f in fields(DriveOutputs)):
     raise ImportError("DpccDrive's outputs disagree with fmus.models.drive.DriveOutputs")
 
@@ -72,26 +45,7 @@ class DpccDrive(IwmSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = DriveParams()  # psi_f from motor.flux_linkage()
-        for name, (unit, text) in PARAMETERS.items():
-            kind = "Integer" if name == "pole_pairs" else "Real"
-            self.declare(name, "parameter", unit, text, start=getattr(defaults, name), kind=kind)
-        self.declare(
-            "start_steady",
-            "parameter",
-            None,
-            "Start in steady state: preset the current to the speed loop's first demand",
-            start=True,
-            kind="Boolean",
-        )
-        self.declare(
-            "torque_init",
-            "parameter",
-            "N.m",
-            "Initial torque presetting i_q and the speed integrator (when start_steady is false)",
-            start=0.0,
-        )
-        self.declare("theta_e0", "parameter", "rad", "Initial electrical angle", start=0.0)
+        self.declare_parameters(DPCC_DRIVE_PARAMETERS)
         self.declare("v_ref", "input", "m/s", "Reference vehicle speed", start=0.0)
         self.declare("vx", "input", "m/s", "Vehicle longitudinal speed", start=0.0)
         self.declare("omega", "input", "rad/s", "Wheel (= rotor) mechanical angular speed", start=0.0)
@@ -99,8 +53,7 @@ class DpccDrive(IwmSlave):
             self.declare(name, "output", unit, text, depends=[])
 
     def build_model(self) -> DpccDriveModel:
-        names = (*PARAMETERS, "start_steady", "torque_init", "theta_e0")
-        return drive_from_parameters({name: getattr(self, name) for name in names})
+        return drive_from_parameters(self.parameter_values(DPCC_DRIVE_PARAMETERS))
 
     def update_outputs(self):
         model = self.model_for_outputs()

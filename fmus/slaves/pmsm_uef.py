@@ -7,56 +7,10 @@ the communication point (direct feedthrough, declared per output); ``step`` hold
 
 from __future__ import annotations
 
-from ..models.motor import MotorGeometry
-from ..models.uef import uef_from_parameters
+from ..models.uef import PMSM_UEF_PARAMETERS, uef_from_parameters
 from .base import IwmSlave
 
 __all__ = ["PmsmUef"]
-
-# MotorGeometry field -> (kind, unit, description), Table A1
-GEOMETRY: dict[str, tuple[str, str | None, str]] = {
-    "slots": ("Integer", None, "Number of stator slots Qs (= tooth coils), Table A1"),
-    "pole_pairs": ("Integer", None, "Number of pole pairs p ('51-slot/23-pole': 23 pole pairs, 46 poles)"),
-    "r_stator": ("Real", "m", "Radius Rs of the slotted stator surface (inner stator, outer rotor)"),
-    "r_rotor": (
-        "Real",
-        "m",
-        "Radius Rr of the rotor back-iron = magnet outer surface, Rs + air_gap + magnet_thickness",
-    ),
-    "mu_r": ("Real", "1", "Relative recoil permeability of the magnets"),
-    "remanence": ("Real", "T", "Magnet remanence Br"),
-    "parallel_branches": ("Integer", None, "Number of parallel branches a per phase"),
-    "magnet_arc_ratio": ("Real", "1", "Magnet arc to pole pitch ratio (radially magnetised magnets)"),
-    "turns_per_coil": ("Integer", None, "Turns Ns of each tooth coil (coil pitch one slot, 2*pi/Qs)"),
-    "slot_opening": ("Real", "m", "Slot opening width b0 at the stator surface"),
-    "magnet_thickness": ("Real", "m", "Radial magnet thickness Tm"),
-    "axial_length": ("Real", "m", "Active axial length L"),
-    "air_gap": ("Real", "m", "Mechanical air gap delta0 (eccentricity is clamped to it)"),
-}
-
-# numerical settings -> (kind, unit, description, start)
-SETTINGS: dict[str, tuple[str, str | None, str, object]] = {
-    "n_angle": (
-        "Integer",
-        None,
-        "Points of the angular grid (a multiple of slots, > 4*p*(2*n_harmonics-1))",
-        4080,
-    ),
-    "n_harmonics": ("Integer", None, "Odd PM space harmonics kept (orders p, 3p, ...)", 20),
-    "n_ecc_harmonics": ("Integer", None, "Cosine harmonics of B^2*exp(j*alpha) in the fast path", 14),
-    "stress_radius_ratio": (
-        "Real",
-        "1",
-        "Maxwell-stress circle in the air gap: 0 stator surface, 1 magnets",
-        0.5,
-    ),
-    "fast_path": (
-        "Boolean",
-        None,
-        "Evaluate through the precomputed quadratic form (false: full field)",
-        True,
-    ),
-}
 
 OUTPUTS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "force": ("N", "Vertical UEF on the stator, positive up (along +ecc); opposite on the rotor", ()),
@@ -97,11 +51,7 @@ class PmsmUef(IwmSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        defaults = MotorGeometry()
-        for name, (kind, unit, text) in GEOMETRY.items():
-            self.declare(name, "parameter", unit, text, start=getattr(defaults, name), kind=kind)
-        for name, (kind, unit, text, start) in SETTINGS.items():
-            self.declare(name, "parameter", unit, text, start=start, kind=kind)
+        self.declare_parameters(PMSM_UEF_PARAMETERS)
         self.declare(
             "ecc",
             "input",
@@ -123,7 +73,7 @@ class PmsmUef(IwmSlave):
             self.declare(name, "output", unit, text, depends=list(depends or INPUTS))
 
     def build_model(self):
-        return uef_from_parameters({name: getattr(self, name) for name in (*GEOMETRY, *SETTINGS)})
+        return uef_from_parameters(self.parameter_values(PMSM_UEF_PARAMETERS))
 
     def update_outputs(self):
         model = self.model_for_outputs()
