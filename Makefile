@@ -42,7 +42,7 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 
 ssp: $(SSP_STAMP)
 $(SSP_STAMP): $(FMU_STAMP) $(SSP_SOURCES)
-	$(BIN)/python -m orchestrator.core.pack --fmus build/fmus --out build/ssp
+	$(BIN)/python -m orchestrator.core.pack --sources ssp --fmus build/fmus --name IwmEv.ssp --out build/ssp
 	touch $@
 
 # The whole coupled system as one FMU (DMPC variant, const_20), built with fmu-manipulation-toolbox.

@@ -12,28 +12,19 @@ import time
 
 import numpy as np
 
-from fmus.models.control import simulate_car
 from fmus.models.dmpc import DmpcParams, vehicle_controller
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import Scenario
+
+from .linear_car import dmpc_states
 
 __all__ = ["main"]
 
 
 def _states(seconds: float) -> list[tuple[np.ndarray, np.ndarray]]:
     ctrl = vehicle_controller()
-    out = []
-
-    def law(meas, look):
-        x0, w = ctrl.vectors(meas)
-        x0 = ctrl.predict(x0, ctrl.u_held, w, look)
-        out.append((x0, w))
-        sol = ctrl.solve(x0, w)
-        ctrl.u_held = sol.u
-        return sol.u
-
     road = RoadProfile(RoadSpec(length=40.0 + 20.0 * seconds))
-    simulate_car(law, road, Scenario("bench", "constant", 20.0, 20.0, duration=1.0 + seconds))
+    out = dmpc_states(ctrl, road, Scenario("bench", "constant", 20.0, 20.0, duration=1.0 + seconds))
     return out[int(1.0 / ctrl.params.period) :]  # after the 1 s lead-in
 
 

@@ -10,6 +10,8 @@ from pathlib import Path
 
 from fmus.models.drive import DpccDriveModel, DriveParams
 
+from .raw_fmu import initialised_slave
+
 __all__ = ["main"]
 
 H = 1e-3
@@ -36,38 +38,21 @@ def _time_model(read_outputs: bool) -> float:
 
 def _time_fmu() -> tuple[float, float]:
     """(time per full macro step with set/doStep/get, time of doStep alone), s."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(FMU))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(str(FMU))
-    fmu = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=unzip,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="bench",
-    )
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    ins = [vr[n] for n in ("v_ref", "vx", "omega")]
-    outs = [vr[n] for n in ("torque", "i_a", "i_b", "i_c", "theta_e", "i_d", "i_q", "u_d", "u_q")]
-    fmu.setReal(ins, [0.0, 0.0, 0.0])
-    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
-    in_step = 0.0
-    start = time.perf_counter()
-    for k in range(1, STEPS):
-        t, v_ref, vx, omega = _inputs(k)
-        fmu.setReal(ins, [v_ref, vx, omega])
-        s = time.perf_counter()
-        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        in_step += time.perf_counter() - s
-        fmu.getReal(outs)
-    total = (time.perf_counter() - start) / (STEPS - 1)
-    fmu.terminate()
-    fmu.freeInstance()
+    with initialised_slave(FMU) as (fmu, _md, vr):
+        ins = [vr[n] for n in ("v_ref", "vx", "omega")]
+        outs = [vr[n] for n in ("torque", "i_a", "i_b", "i_c", "theta_e", "i_d", "i_q", "u_d", "u_q")]
+        fmu.setReal(ins, [0.0, 0.0, 0.0])
+        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
+        in_step = 0.0
+        start = time.perf_counter()
+        for k in range(1, STEPS):
+            t, v_ref, vx, omega = _inputs(k)
+            fmu.setReal(ins, [v_ref, vx, omega])
+            s = time.perf_counter()
+            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
+            in_step += time.perf_counter() - s
+            fmu.getReal(outs)
+        total = (time.perf_counter() - start) / (STEPS - 1)
     return total, in_step / (STEPS - 1)
 
 

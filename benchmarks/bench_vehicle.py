@@ -22,6 +22,8 @@ import fmus.models.vehicle  # noqa: F401 - the compiled copy's submodules
 from fmus.models import jit
 from fmus.models.vertical import CORNERS
 
+from .raw_fmu import initialised_slave
+
 __all__ = ["main"]
 
 H = 1e-3
@@ -53,35 +55,19 @@ def _run(pkg, scenario: str, steps: int, record: bool = False):
 
 
 def _time_fmu(steps: int) -> float:
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(FMU))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(str(FMU)),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="bench",
-    )
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
-    ins = [vr[f"{b}_{c}"] for b in ("torque", "f_uef", "k_uef", "f_act") for c in CORNERS]
-    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
-    values = [20.0] * 4 + [0.0] * 12
-    fmu.setReal(ins, values)
-    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
-    fmu.getReal(outs)
-    start = time.process_time()
-    for k in range(1, steps + 1):
+    with initialised_slave(FMU) as (fmu, md, vr):
+        ins = [vr[f"{b}_{c}"] for b in ("torque", "f_uef", "k_uef", "f_act") for c in CORNERS]
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        values = [20.0] * 4 + [0.0] * 12
         fmu.setReal(ins, values)
-        fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
+        fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)  # kernels loaded (or compiled)
         fmu.getReal(outs)
-    total = (time.process_time() - start) / steps
-    fmu.terminate()
-    fmu.freeInstance()
+        start = time.process_time()
+        for k in range(1, steps + 1):
+            fmu.setReal(ins, values)
+            fmu.doStep(currentCommunicationPoint=k * H, communicationStepSize=H)
+            fmu.getReal(outs)
+        total = (time.process_time() - start) / steps
     return total
 
 

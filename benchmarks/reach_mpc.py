@@ -44,9 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .search import coordinate_search, pareto_mask
 from .study_controllers import KEYS, LABELS, TARGETS, reductions
 from .study_cosim_controllers import default_value
-from .tune_dmpc import SCENARIOS, Tuner, pareto_mask
+from .tune_dmpc import SCENARIOS, Tuner
 
 __all__ = ["DIMENSIONS", "ROBUST_BAND", "decode", "main", "worst_margin", "binding", "coordinate_search"]
 
@@ -114,29 +115,6 @@ def _score(point: dict, scenario: str, band: float = 0.0) -> float:
     """The point's worst margin on ``scenario`` (−inf if that run failed)."""
     red = point["reductions"].get(scenario)
     return -math.inf if red is None else worst_margin(red, scenario, band)
-
-
-def coordinate_search(evaluate, u0, m0: float, rounds: int, step: float = 0.125):
-    """Maximise ``evaluate`` (list of unit points → list of scores) from ``u0`` (score ``m0``):
-    every coordinate ± ``step`` (clipped to the cube), the best improving move taken, the step
-    halved when none improves. Returns (u, score, log)."""
-    u, m, log = np.asarray(u0, dtype=float), m0, []
-    for r in range(rounds):
-        moves = []
-        for i in range(len(u)):
-            for sign in (1.0, -1.0):
-                v = u.copy()
-                v[i] = min(1.0, max(0.0, v[i] + sign * step))
-                if not np.array_equal(v, u) and not any(np.array_equal(v, w) for w in moves):
-                    moves.append(v)
-        scores = evaluate(moves, r)
-        i = int(np.argmax(scores))
-        log.append({"round": r + 1, "step": step, "best_move": scores[i], "improved": scores[i] > m})
-        if scores[i] > m:
-            u, m = moves[i], scores[i]
-        else:
-            step /= 2.0
-    return u, m, log
 
 
 def main(argv: list[str] | None = None) -> int:

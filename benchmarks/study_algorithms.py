@@ -13,19 +13,14 @@ cores.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-__all__ = ["CASES", "main", "run_case", "tables"]
+from .studies import CASES, KEYS, NAME, parse_study_args, study_parser
 
-VARIANTS = ("Passive", "Pid", "SystemStructure")
-SCENARIOS = ("const_20", "accel_0_5")
-CASES = tuple((v, s) for s in SCENARIOS for v in VARIANTS)
-NAME = {"Passive": "Passive", "Pid": "PID", "SystemStructure": "DMPC"}
-KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
+__all__ = ["CASES", "main", "run_case", "tables"]
 
 
 def run_case(job: tuple[str | None, str, str]) -> dict:
@@ -96,16 +91,9 @@ def tables(cases: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m benchmarks.study_algorithms", description=__doc__.split("\n\n")[0]
-    )
-    p.add_argument("ssp", nargs="?", default=None)
-    p.add_argument("--out", default="results/algorithms")
+    p = study_parser("study_algorithms", __doc__.split("\n\n")[0], ssp=None, out="results/algorithms")
     p.add_argument("--from", dest="source", metavar="DIR")
-    p.add_argument("--workers", type=int, default=2)
-    args = p.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    args, out = parse_study_args(p, argv)
     if args.source:
         cases = json.loads((Path(args.source) / "algorithms.json").read_text())
     else:

@@ -2,7 +2,7 @@
 
 ``python -m benchmarks.study_controllers [--out DIR] [--samples N] [--quick]``
 
-Harness (``fmus.models.control.simulate_car``): the shared linear vertical model with the UEF as a
+Harness (``benchmarks.linear_car.simulate_car``): the shared linear vertical model with the UEF as a
 linear negative stiffness (2.25 MN/m), exact ZOH at 1 ms, road ``RoadSpec()`` (ISO 8608 class B,
 seed 1, independent tracks) sampled along the travelled distance, the paper scenarios
 ``const_20`` (metrics over 1-10 s) and ``accel_0_5`` (0→5 m/s at 1 m/s², then 1 s, metrics over
@@ -27,17 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
-from fmus.models.control import car_metrics, simulate_car
 from fmus.models.dmpc import DmpcParams, vehicle_controller
 from fmus.models.pid import PidController
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import PAPER_SCENARIOS
+from orchestrator.study.metrics import METRIC_KEYS as KEYS
 from orchestrator.study.paper.findings import PAPER_MIN_REDUCTION
 from orchestrator.study.paper.tables import PAPER_TABLE_1, PAPER_TABLE_2
 
+from .linear_car import car_metrics, simulate_car
+
 __all__ = ["KEYS", "TARGETS", "main", "reductions", "run_table"]
 
-KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
 LABELS = {
     "bva_rms": "Body acceleration (m/s²)",
     "sd_rms": "Suspension deflection (cm)",

@@ -12,20 +12,16 @@ DIR/V_S``; ``--from DIR`` re-reads those folders' ``convergence.json`` instead o
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from .studies import CASES, KEYS, NAME, SCENARIOS, parse_study_args, study_parser
+
 __all__ = ["CASES", "STEPS", "main"]
 
-VARIANTS = ("Passive", "Pid", "SystemStructure")
-SCENARIOS = ("const_20", "accel_0_5")
-CASES = tuple((v, s) for s in SCENARIOS for v in VARIANTS)
 STEPS = (2e-3, 1e-3, 5e-4)
-KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
-NAME = {"Passive": "Passive", "Pid": "PID", "SystemStructure": "DMPC"}
 
 
 def run_case(job: tuple[str, str, str, str]) -> dict:
@@ -138,16 +134,11 @@ def plot(studies: dict, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.study_convergence", description=__doc__.splitlines()[0]
+    parser = study_parser(
+        "study_convergence", __doc__.splitlines()[0], ssp="build/ssp/IwmEv.ssp", out="results/convergence"
     )
-    parser.add_argument("ssp", nargs="?", default="build/ssp/IwmEv.ssp")
-    parser.add_argument("--out", default="results/convergence")
     parser.add_argument("--from", dest="source", help="read DIR/<variant>_<scenario>/convergence.json")
-    parser.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    args, out = parse_study_args(parser, argv)
     if args.source:
         src = Path(args.source)
         studies = {c: json.loads((src / f"{c[0]}_{c[1]}" / "convergence.json").read_text()) for c in CASES}

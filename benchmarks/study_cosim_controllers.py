@@ -19,7 +19,6 @@ Writes ``tables.md``, ``results.json``, ``dmpc-fast-filter.png`` and ``dmpc-weig
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -27,6 +26,7 @@ from pathlib import Path
 
 from fmus.models.dmpc import DMPC_PARAMETERS, DmpcParams
 
+from .studies import parse_study_args, study_parser
 from .study_controllers import KEYS, LABELS, SCALE, TARGETS, reductions
 
 __all__ = ["main", "run_one"]
@@ -137,20 +137,18 @@ def plot_weight_sweeps(results: dict, factors: list[float], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m benchmarks.study_cosim_controllers", description=__doc__.splitlines()[0]
+    parser = study_parser(
+        "study_cosim_controllers",
+        __doc__.splitlines()[0],
+        ssp="build/ssp/IwmEv.ssp",
+        out="results/cosim-controllers",
     )
-    parser.add_argument("ssp", nargs="?", default="build/ssp/IwmEv.ssp")
-    parser.add_argument("--out", default="results/cosim-controllers")
     parser.add_argument("--filters", default="0,0.5,0.7,0.85,0.9,1", help="fast_filter values")
     parser.add_argument("--factors", default="0.25,0.5,1,2,4", help="factors on each output scale")
     parser.add_argument("--no-weights", action="store_true", help="skip the weight sweeps")
-    parser.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args(argv)
+    args, out = parse_study_args(parser, argv)
     gammas = sorted({float(g) for g in args.filters.split(",")} | {DEFAULT_FILTER})
     factors = [] if args.no_weights else sorted({float(f) for f in args.factors.split(",")} | {1.0})
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     jobs, keys = [], []
     for s in SCENARIOS:
         for v in ("Passive", "Pid"):

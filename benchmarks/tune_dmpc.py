@@ -42,10 +42,11 @@ import numpy as np
 
 from fmus.models.pid import PidParams
 
+from .search import coordinate_search, pareto_mask, scale_move
 from .study_controllers import KEYS, PAPER, TARGETS, reductions
 from .study_cosim_controllers import default_value as dmpc_default
 
-__all__ = ["main", "shortfall", "pid_distance", "pareto_mask"]
+__all__ = ["main", "shortfall", "pid_distance", "pareto_mask", "pattern_search"]
 
 SCENARIOS = ("const_20", "accel_0_5")
 SEEDS = (1, 2, 3)
@@ -83,15 +84,6 @@ def shortfall(red: dict[str, dict[str, float]], pid: dict[str, dict[str, float]]
 def pid_distance(red_20: dict[str, float]) -> float:
     """Squared distance (points²) of the Table 2 reductions to the paper's PID column."""
     return sum((red_20[k] - PID_TARGET[k]) ** 2 for k in KEYS)
-
-
-def pareto_mask(points: np.ndarray) -> np.ndarray:
-    """Rows of ``points`` (larger is better in every column) that no other row dominates."""
-    keep = np.ones(len(points), dtype=bool)
-    for i, p in enumerate(points):
-        dominated = np.all(points >= p, axis=1) & np.any(points > p, axis=1)
-        keep[i] = not dominated.any()
-    return keep
 
 
 class Tuner:
@@ -174,29 +166,47 @@ def sobol(names: tuple[str, ...], defaults: dict[str, float], n: int, seed: int)
 def pattern_search(
     tuner: Tuner, name, variant, best: dict, best_score: float, score, rounds: int, **sweep_kw
 ):
-    """Coordinate search from ``best``: every parameter × and ÷ ``factor``; the best improving
-    move is taken; the factor is halved (in log) when none improves. Returns (best, score, log)."""
-    factor, log = 2.0, []
-    for r in range(rounds):
-        moves = [
-            {**best, k: best[k] * (factor if up else 1.0 / factor)} for k in best for up in (True, False)
-        ]
-        results = tuner.sweep(f"{name}-round{r + 1}", variant, moves, **sweep_kw)
-        scores = [score(res) for res in results]
-        i = int(np.argmin(scores))
-        log.append(
-            {
-                "round": r + 1,
-                "factor": factor,
-                "best_move_score": scores[i],
-                "improved": scores[i] < best_score,
-            }
-        )
-        if scores[i] < best_score:
-            best, best_score = moves[i], scores[i]
-        else:
-            factor = math.sqrt(factor)
-    return best, best_score, log
+    """Minimise ``score`` (a point's sweep result → number) from ``best`` (parameter → value) by
+    :func:`benchmarks.search.coordinate_search`, each round one sweep ``<name>-round<r>``: every
+    parameter × and ÷ ``factor`` (2 at first); the best improving move is taken; the factor is
+    halved (in log) when none improves. Returns (best, score, log)."""
+    names = list(best)
+
+    def point(u) -> dict:
+        return {k: float(x) for k, x in zip(names, u, strict=True)}
+
+    def evaluate(moves, r):
+        results = tuner.sweep(f"{name}-round{r + 1}", variant, [point(v) for v in moves], **sweep_kw)
+        return [score(res) for res in results]
+
+    u, best_score, log = coordinate_search(
+        evaluate,
+        [best[k] for k in names],
+        best_score,
+        rounds,
+        2.0,
+        move=scale_move,
+        refine=math.sqrt,
+        minimise=True,
+    )
+    log = [  # tuning.json's names
+        {
+            "round": e["round"],
+            "factor": e["step"],
+            "best_move_score": e["best_move"],
+            "improved": e["improved"],
+        }
+        for e in log
+    ]
+    return point(u), best_score, log
+
+
+def search_from_best(tuner: Tuner, name, variant, design: list[dict], runs: list, score, rounds: int, **kw):
+    """:func:`pattern_search` from the point of a global ``design`` whose run (``runs``, in
+    design order) scores lowest. Returns (best, score, log)."""
+    scores = [score(r) for r in runs]
+    i = int(np.argmin(scores))
+    return pattern_search(tuner, name, variant, design[i], scores[i], score, rounds, **kw)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -227,17 +237,12 @@ def main(argv: list[str] | None = None) -> int:
     pid_design = sobol(tuple(pid_defaults), pid_defaults, args.samples, seed=11)
     table2 = ("const_20",)  # the PID is calibrated on Table 2 alone, as before
     pid_runs = tuner.sweep("pid-global", "Pid", pid_design, scenarios=table2)
-    pid_scores = [pid_distance(red(r)["const_20"]) for r in pid_runs]
-    i = int(np.argmin(pid_scores))
-    pid_best, pid_score, pid_log = pattern_search(
-        tuner,
-        "pid",
-        "Pid",
-        pid_design[i],
-        pid_scores[i],
-        lambda r: pid_distance(red(r)["const_20"]),
-        args.rounds,
-        scenarios=table2,
+
+    def pid_objective(res: dict) -> float:
+        return pid_distance(red(res)["const_20"])
+
+    pid_best, pid_score, pid_log = search_from_best(
+        tuner, "pid", "Pid", pid_design, pid_runs, pid_objective, args.rounds, scenarios=table2
     )
     pid_res = tuner.sweep("pid-best", "Pid", [pid_best])[0]
     pid_red = red(pid_res)
@@ -249,15 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     runs = tuner.sweep("dmpc-global", "SystemStructure", design)
     reds = [red(r) for r in runs]
     scores = [shortfall(r, pid_red) for r in reds]
-    i = int(np.argmin(scores))
-    best, best_score, dmpc_log = pattern_search(
-        tuner,
-        "dmpc",
-        "SystemStructure",
-        design[i],
-        scores[i],
-        lambda r: shortfall(red(r), pid_red),
-        args.rounds,
+
+    def dmpc_objective(res: dict) -> float:
+        return shortfall(red(res), pid_red)
+
+    best, best_score, dmpc_log = search_from_best(
+        tuner, "dmpc", "SystemStructure", design, runs, dmpc_objective, args.rounds
     )
     report["dmpc"] = {
         "parameters": best,

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .search import pareto_mask
 from .study_controllers import KEYS, LABELS, PAPER, TARGETS, reductions
 
 __all__ = ["write_report", "worst_misses"]
@@ -89,8 +90,6 @@ def plot_pareto(report: dict, tuned: dict, path: Path, misses) -> None:
     design point, the non-dominated ones joined, the tuned DMPC (``tuned``: its reductions per
     scenario) and the paper's target."""
     from orchestrator.study.plots import figure
-
-    from .tune_dmpc import pareto_mask
 
     pairs = []
     for scen in TARGETS:

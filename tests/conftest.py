@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import math
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,47 @@ def built_fmu(name: str) -> Path:
     if not path.exists():
         pytest.fail(f"{path} is missing: run `make fmus` (make test does)")
     return path
+
+
+def fmu_fixtures(name: str, folder: str):
+    """A module's ``fmu`` (the built FMU ``name``) and ``unzipdir`` (its extraction in a temporary
+    ``folder``) fixtures, both module-scoped: ``fmu, unzipdir = fmu_fixtures("PmsmUef", "pmsm_uef")``."""
+
+    @pytest.fixture(scope="module")
+    def fmu():
+        return built_fmu(name)
+
+    @pytest.fixture(scope="module")
+    def unzipdir(fmu, tmp_path_factory):
+        from fmpy import extract
+
+        return extract(str(fmu), str(tmp_path_factory.mktemp(folder)))
+
+    return fmu, unzipdir
+
+
+def checked_model_description(path: Path):
+    """fmpy's model description of the FMU at ``path``, after checking that fmpy validates it, that
+    every variable has a description and every Real one a declared unit."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in units, v.name
+    return md
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    """The fixture FMUs of tests/fixtures (Probe, ToyGain, ...), built once per module."""
+    from fixtures import sspkit as kit
+
+    return kit.build_all(tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.fixture(scope="session")
@@ -88,3 +130,20 @@ class FmuRunner:
     def log(self) -> str:
         """What the FMU logged, one ``[STATUS] message`` line each."""
         return "\n".join(f"[{status.upper()}] {text}" for status, _, text in self.slave.messages)
+
+
+def discarded_step_log(run: FmuRunner, h: float = 1e-3, nan_output: str | None = None, **inputs) -> str:
+    """Sets ``inputs`` on ``run``, checks that ``nan_output`` (if named) reads NaN and that a step of
+    ``h`` fails with a discard, frees the instance and returns its log."""
+    from orchestrator.core.errors import SimulationError
+
+    try:
+        if inputs:
+            run.set(**inputs)
+        if nan_output is not None:
+            assert math.isnan(run.get(nan_output))
+        with pytest.raises(SimulationError, match="discard"):
+            run.step(h)
+    finally:
+        run.free()
+    return run.log()

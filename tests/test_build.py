@@ -7,7 +7,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import FmuRunner
+from conftest import FmuRunner, discarded_step_log
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -80,30 +80,14 @@ def test_two_instances_are_independent_and_repeat_instantiation_works(toy_fmu, t
 
 
 def test_refused_input_names_the_variable_and_fails_the_step(toy_fmu):
-    from orchestrator.core.errors import SimulationError
-
-    run = FmuRunner(toy_fmu, "nan").init()
-    try:
-        run.set(u=math.nan)  # refused and logged; pythonfmu cannot return an error status here
-        assert math.isnan(run.get("y"))
-        with pytest.raises(SimulationError, match="discard"):
-            run.step(1e-3)
-    finally:
-        run.free()
-    out = run.log()
+    # u = nan is refused and logged (pythonfmu cannot return an error status there)
+    out = discarded_step_log(FmuRunner(toy_fmu, "nan").init(), nan_output="y", u=math.nan)
     assert "[ERROR] nan (ToyGain): input 'u' set to nan, not a finite number" in out
 
 
 def test_invalid_parameter_fails_the_first_step(toy_fmu):
-    from orchestrator.core.errors import SimulationError
-
-    run = FmuRunner(toy_fmu, "neg").init(tau=-1.0)
-    try:
-        with pytest.raises(SimulationError, match="discard"):
-            run.step(1e-3)
-    finally:
-        run.free()
-    assert "invalid parameters: ValueError: tau must be positive, got -1.0" in run.log()
+    log = discarded_step_log(FmuRunner(toy_fmu, "neg").init(tau=-1.0))
+    assert "invalid parameters: ValueError: tau must be positive, got -1.0" in log
 
 
 def test_every_project_fmu_is_registered():

@@ -191,12 +191,15 @@ def vehicle_bundle(tmp_path, monkeypatch, caplog):
     return source, target
 
 
+def _edited(text: bytes) -> bytes:
+    at = text.index(b"0.5")  # a number, as an attacker or a bad disk would change it
+    return text[:at] + b"0.6" + text[at + 3 :]
+
+
 def _same_size_edit(target: Path) -> None:
     path = target / "models" / "vehicle.py"
     stat = path.stat()
-    text = path.read_bytes()
-    at = text.index(b"0.5")  # a number, as an attacker or a bad disk would change it
-    path.write_bytes(text[:at] + b"0.6" + text[at + 3 :])
+    path.write_bytes(_edited(path.read_bytes()))
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # same size, same time
 
 
@@ -227,7 +230,7 @@ def test_a_cached_package_differing_by_content_is_reinstalled_with_a_warning(veh
     if damage.startswith("same-size"):
         assert "(not as in the FMU: models/vehicle.py)" in warning.getMessage()
         kept = (aside / "models" / "vehicle.py").read_bytes()  # the damaged copy, kept for a look
-        assert len(kept) == (source / "models" / "vehicle.py").stat().st_size and b"= 0.6  # rad" in kept
+        assert kept == _edited((source / "models" / "vehicle.py").read_bytes())
 
 
 def test_an_intact_cached_package_is_used_as_it_is(vehicle_bundle, caplog):
@@ -280,7 +283,7 @@ def test_the_vehicle_fmu_heals_a_damaged_kernel_cache(vehicle_fmu, tmp_path):
     assert WARNING not in err, err
     (installed,) = [d for d in (cache / "fmu").iterdir() if not d.name.startswith(".")]
     kernels = installed / "models" / "__pycache__"
-    damaged = _one(kernels, "vehicle._advance-*.1.nbc")  # the kernel the model calls at each step
+    damaged = _one(kernels, "vehicle_kernels._advance-*.1.nbc")  # the kernel the model calls at each step
     damaged.write_bytes(os.urandom(damaged.stat().st_size))
     second, err = _run_fmu(vehicle_fmu, tmp_path, cache)
     assert second == first

@@ -15,11 +15,6 @@ from orchestrator.core.ssp.write import ssd_xml, ssv_xml
 H = 1e-3
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
-
-
 def _system(fail_at: float = -1.0) -> bytes:
     comps = [
         Comp(

@@ -11,7 +11,8 @@ from conftest import FmuRunner, built_fmu
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmus.models.control import CORNERS, Measurement, SampledController, input_names, simulate_car
+from benchmarks.linear_car import simulate_car
+from fmus.models.control import CORNERS, Measurement, SampledController, input_names
 from fmus.models.dmpc import DmpcParams, vehicle_controller
 from fmus.models.pid import PidController
 from fmus.models.road import RoadProfile, RoadSpec

@@ -187,7 +187,7 @@ def test_mode_1_without_the_point_falls_back_with_one_warning(vehicle):
 def archive(tmp_path_factory):
     for name in ("VehicleRoad", "PmsmUef", "DpccDrive", "DmpcController", "PidController"):
         built_fmu(name)
-    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=ROOT / "ssp")
+    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=ROOT / "ssp", name="IwmEv.ssp")
 
 
 def _warnings(ssp, **kw):

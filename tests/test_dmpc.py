@@ -11,8 +11,9 @@ import pytest
 from scipy.linalg import solve_discrete_are
 from scipy.signal import cont2discrete
 
+from benchmarks.linear_car import car_metrics, car_plant, dmpc_states, simulate_car
 from fmus.models import jit
-from fmus.models.control import Measurement, car_metrics, car_plant, simulate_car, zoh
+from fmus.models.control import Measurement, zoh
 from fmus.models.dmpc import (
     CoupledSystem,
     DmpcController,
@@ -25,7 +26,7 @@ from fmus.models.dmpc import (
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import Scenario
 from fmus.models.vertical import linear_model
-from fmus.slaves.base import dump_state, load_state
+from fmus.slaves.state import dump_state, load_state
 
 # -- helpers ---------------------------------------------------------------------------------------
 
@@ -127,20 +128,9 @@ def dp_plan(ctrl: DmpcController, x0: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 def short_run_states(n_samples: int = 60):
     """Controller states and disturbances of a short closed-loop 20 m/s run (deterministic)."""
-    ctrl = vehicle_controller()
     road = RoadProfile(RoadSpec(length=120.0))
-    out = []
-
-    def law(meas, look):
-        x0, w = ctrl.vectors(meas)
-        x0 = ctrl.predict(x0, ctrl.u_held, w, look)
-        out.append((x0, w))
-        sol = ctrl.solve(x0, w)
-        ctrl.u_held = sol.u
-        return sol.u
-
-    simulate_car(law, road, Scenario("short", "constant", 20.0, 20.0, duration=1.0 + n_samples * 5e-3))
-    return out[-n_samples:]
+    scenario = Scenario("short", "constant", 20.0, 20.0, duration=1.0 + n_samples * 5e-3)
+    return dmpc_states(vehicle_controller(), road, scenario)[-n_samples:]
 
 
 @pytest.fixture(scope="module")
@@ -606,7 +596,7 @@ def test_measured_uef_is_used_only_as_a_residual_on_request():
 
 def test_bad_fmu_parameter_value_names_the_fmu_parameter():
     from fmus.models.dmpc import DMPC_PARAMETERS, dmpc_params_from_parameters
-    from fmus.slaves.dmpc_controller import _PARAMS
+    from fmus.slaves.dmpc_controller import PARAMETERS as _PARAMS
 
     assert set(_PARAMS) == set(DMPC_PARAMETERS)
     good = {}
@@ -618,3 +608,28 @@ def test_bad_fmu_parameter_value_names_the_fmu_parameter():
     for name, bad, field in (("fast_filter", 2.0, "fast_mode_filter"), ("horizon", 0, "horizon")):
         with pytest.raises(ValueError, match=rf"{field}.*\(FMU parameter {name}\)$"):
             dmpc_params_from_parameters(good | {name: bad})
+
+
+def test_a_ctrl_c_that_osqp_took_for_itself_is_passed_on_to_the_host(monkeypatch):
+    """OSQP handles SIGINT while it solves and ends the solve 'interrupted': the user's Ctrl-C
+    must still reach the host (the orchestrator acts on it between steps), not vanish."""
+    import signal
+    from types import SimpleNamespace
+
+    from fmus.models import qp
+
+    solver = qp.SoftQp(np.eye(2), np.ones((1, 2)), 1, 1, 1.0, DmpcParams())
+    solver.q[:] = 1.0
+    assert solver.solve_prepared()[0] is not None  # a real solve first
+    seen = []
+    previous = signal.signal(signal.SIGINT, lambda s, f: seen.append(s))
+    try:
+        solver._info = SimpleNamespace(status_val=int(qp.osqp.SolverStatus.OSQP_SIGINT), run_time=0.0, iter=3)
+        solver._core = SimpleNamespace(update_data_vec=lambda *a: None, solve=lambda: None)
+        x, iters = solver.solve_prepared()
+        assert seen == [signal.SIGINT] and x is None and iters == 3
+        solver._info.status_val = int(qp.osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+        solver.solve_prepared()
+        assert seen == [signal.SIGINT]  # a solve that was not interrupted raises nothing
+    finally:
+        signal.signal(signal.SIGINT, previous)

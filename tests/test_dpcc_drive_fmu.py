@@ -6,9 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import FmuRunner, built_fmu
-from fmpy import read_model_description
-from fmpy.validation import validate_fmu
+from conftest import FmuRunner, checked_model_description, discarded_step_log, fmu_fixtures
 
 from fmus.models.drive import DRIVE_PARAMETERS as PARAMETERS
 from fmus.models.drive import DpccDriveModel, DriveParams
@@ -18,28 +16,12 @@ R_WHEEL = 0.3
 M_QUARTER = 878.0 / 4
 H = 1e-3
 
-
-@pytest.fixture(scope="module")
-def fmu():
-    return built_fmu("DpccDrive")
-
-
-@pytest.fixture(scope="module")
-def unzipdir(fmu, tmp_path_factory):
-    from fmpy import extract
-
-    return extract(str(fmu), str(tmp_path_factory.mktemp("dpcc")))
+fmu, unzipdir = fmu_fixtures("DpccDrive", "dpcc")
 
 
 def test_model_description_is_complete(fmu):
-    assert validate_fmu(str(fmu)) == []
-    md = read_model_description(str(fmu))
-    units = {u.name for u in md.unitDefinitions}
+    md = checked_model_description(fmu)
     var = {v.name: v for v in md.modelVariables}
-    for v in md.modelVariables:
-        assert v.description, v.name
-        if v.type == "Real":
-            assert v.unit in units, v.name
     expected_in = {"v_ref": "m/s", "vx": "m/s", "omega": "rad/s"}
     expected_out = {"torque": "N.m", "theta_e": "rad", "u_d": "V", "u_q": "V"}
     expected_out |= {n: "A" for n in ("i_a", "i_b", "i_c", "i_d", "i_q")}
@@ -135,12 +117,5 @@ def test_initial_outputs_follow_the_parameters(fmu, unzipdir):
 
 
 def test_invalid_parameter_is_reported_and_discards_the_step(fmu, unzipdir):
-    from orchestrator.core.errors import SimulationError
-
-    run = FmuRunner(fmu, "bad", unzipdir).init(v_dc=-1.0)
-    try:
-        with pytest.raises(SimulationError, match="discard"):
-            run.step(H)
-    finally:
-        run.free()
-    assert "invalid parameters: ValueError: v_dc must be positive" in run.log()
+    log = discarded_step_log(FmuRunner(fmu, "bad", unzipdir).init(v_dc=-1.0), H)
+    assert "invalid parameters: ValueError: v_dc must be positive" in log

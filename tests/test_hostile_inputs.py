@@ -27,11 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 H = 1e-3
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
-
-
 def _ssd(src_unit="m", dst_unit="m", factor=None, offset=None, **extra) -> bytes:
     comps = [
         Comp("p", "resources/Probe.fmu", [("y", "output", "Real", src_unit)]),
@@ -181,7 +176,7 @@ def test_a_connection_between_different_units_is_bad_input(capsys, tmp_path, fmu
 
 
 def test_units_with_other_names_but_the_same_definition_connect():
-    from orchestrator.core.execution import _same_unit
+    from orchestrator.core.structure import _same_unit
 
     units = dict(kit.UNITS, metre={"m": "1", "factor": "1"}, mm={"m": "1", "factor": "0.001"})
     assert _same_unit("m", "metre", units) and not _same_unit("m", "mm", units)
@@ -424,17 +419,23 @@ def test_an_unusable_out_folder_is_bad_input_before_the_run(
 
 
 # -- interrupts: what was recorded is kept, and metrics.json never says "ok" for a partial write ------
-def test_an_interrupted_run_raises_with_the_partial_result(folder):
+def _interrupted_run(folder: Path, at_step: int):
+    """The RunInterrupted of a run of ``folder`` that a KeyboardInterrupt stops at step ``at_step``."""
     from orchestrator.core.errors import RunInterrupted
 
     def progress(k, n, t):
-        if k == 5:
+        if k == at_step:
             raise KeyboardInterrupt
 
     with pytest.raises(RunInterrupted) as info:
         run(folder, signals=["g.y"], progress=progress, stop_time=0.01)
-    r = info.value.result
-    assert isinstance(info.value, KeyboardInterrupt)
+    return info.value
+
+
+def test_an_interrupted_run_raises_with_the_partial_result(folder):
+    interrupted = _interrupted_run(folder, 5)
+    r = interrupted.result
+    assert isinstance(interrupted, KeyboardInterrupt)
     assert r.status == "interrupted" and r.steps == 5 and len(r.recording) == 6
     assert "interrupted at t=0.005 s" in r.error
 
@@ -522,14 +523,9 @@ def test_run_interrupted_pickles_with_its_result(folder):
 
     from orchestrator.core.errors import RunInterrupted
 
-    def progress(k, n, t):
-        if k == 3:
-            raise KeyboardInterrupt
-
-    with pytest.raises(RunInterrupted) as info:
-        run(folder, signals=["g.y"], progress=progress, stop_time=0.01)
-    back = pickle.loads(pickle.dumps(info.value))  # as from a process pool's worker (paper)
-    assert isinstance(back, RunInterrupted) and back.result.recording.equals(info.value.result.recording)
+    interrupted = _interrupted_run(folder, 3)
+    back = pickle.loads(pickle.dumps(interrupted))  # as from a process pool's worker (paper)
+    assert isinstance(back, RunInterrupted) and back.result.recording.equals(interrupted.result.recording)
 
 
 def test_an_isolated_run_works_from_a_plain_script_without_a_main_guard(tmp_path, folder):

@@ -29,11 +29,6 @@ TIMEOUT = 120  # s: every command here ends in seconds, or it hangs
 ENOSPC = os.strerror(errno.ENOSPC)  # "No space left on device"
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
-
-
 @pytest.fixture
 def folder(tmp_path, fmus):
     return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": kit.probe_gain_ssd("IoLimits")})
@@ -155,7 +150,7 @@ def test_pack_and_read_recording_refuse_a_fifo(tmp_path):
     sources.mkdir()
     os.mkfifo(sources / "SystemStructure.ssd")
     with pytest.raises(UserError, match=r"SystemStructure\.ssd: a FIFO \(named pipe\), not a regular file"):
-        pack(tmp_path / "fmus", tmp_path / "out", sources=sources)
+        pack(tmp_path / "fmus", tmp_path / "out", sources=sources, name="IwmEv.ssp")
     assert not (tmp_path / "out").exists()
     (tmp_path / "rec.csv").write_text("time,a\n0.0,1.0\n")
     os.mkfifo(tmp_path / "rec.units.json")

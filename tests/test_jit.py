@@ -208,7 +208,7 @@ def test_concurrent_cold_cache_fill(tmp_path):
     assert forces[0] == forces[1]
     installed = [d for d in (cache / "fmu").iterdir() if not d.name.startswith(".")]
     assert len(installed) == 1 and (installed[0] / ".complete").exists()
-    assert list((installed[0] / "models" / "__pycache__").glob("uef.uef_fast-*.nbi"))
+    assert list((installed[0] / "models" / "__pycache__").glob("fastpath.uef_fast-*.nbi"))
     assert not [d for d in (cache / "fmu").iterdir() if d.name.startswith(".") and ".damaged." not in d.name]
 
 

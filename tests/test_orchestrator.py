@@ -24,11 +24,6 @@ from orchestrator.study.scenario_run import run
 H = 1e-3
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
-
-
 def live_probes() -> set:
     gc.collect()  # slaves hold reference cycles; a freed instance is collected here
     return set(sys.modules["iwm_fixture_registry"].live) if "iwm_fixture_registry" in sys.modules else set()

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmus.models.control import Measurement, car_metrics, simulate_car
+from benchmarks.linear_car import car_metrics, simulate_car
+from fmus.models.control import Measurement
 from fmus.models.pid import PidController, PidParams
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import Scenario

@@ -5,9 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import FmuRunner, built_fmu
-from fmpy import extract, read_model_description
-from fmpy.validation import validate_fmu
+from conftest import FmuRunner, checked_model_description, discarded_step_log, fmu_fixtures
 
 from fmus.models.motor import MotorGeometry
 from fmus.models.uef import UefModel
@@ -27,14 +25,7 @@ OUTPUTS = [
 POINT = dict(ecc=2.5e-4, i_a=40.0, i_b=-65.0, i_c=25.0, theta_e=1.1)
 
 
-@pytest.fixture(scope="module")
-def fmu():
-    return built_fmu("PmsmUef")
-
-
-@pytest.fixture(scope="module")
-def unzipdir(fmu, tmp_path_factory):
-    return extract(str(fmu), str(tmp_path_factory.mktemp("pmsm_uef")))
+fmu, unzipdir = fmu_fixtures("PmsmUef", "pmsm_uef")
 
 
 @pytest.fixture
@@ -45,14 +36,8 @@ def run(fmu, unzipdir):
 
 
 def test_validates_with_units_descriptions_and_dependencies(fmu):
-    assert validate_fmu(str(fmu)) == []
-    md = read_model_description(str(fmu))
+    md = checked_model_description(fmu)
     assert md.modelName == "PmsmUef"
-    units = {u.name for u in md.unitDefinitions}
-    for v in md.modelVariables:
-        assert v.description, v.name
-        if v.type == "Real":
-            assert v.unit in units, v.name
     assert [v.name for v in md.modelVariables if v.causality == "input"] == INPUTS
     outputs = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
     assert set(outputs) == set(OUTPUTS)
@@ -176,14 +161,5 @@ def test_integer_parameters_and_numerical_settings_apply(fmu, unzipdir):
     ],
 )
 def test_invalid_parameters_fail_with_a_clear_error(fmu, unzipdir, params, message):
-    from orchestrator.core.errors import SimulationError
-
-    run = FmuRunner(fmu, "bad", unzipdir).init(**params)
-    try:
-        assert math.isnan(run.get("force"))
-        with pytest.raises(SimulationError, match="discard"):
-            run.step(1e-3)
-    finally:
-        run.free()
-    out = run.log()
+    out = discarded_step_log(FmuRunner(fmu, "bad", unzipdir).init(**params), nan_output="force")
     assert "invalid parameters" in out and message in out

@@ -94,6 +94,15 @@ def test_the_python_api_snippets_run_as_written(workdir):
     assert proc.stdout.split()[-1] == "m/s2" and "DataFrame (1.0, 1.2) vehicle.az" in proc.stdout
 
 
+def test_the_core_snippet_runs_any_ssp_without_the_study(workdir):
+    code = _block_starting("from orchestrator import RunSpec, simulate", "python")
+    code += "\nimport sys; print(len(r.recording), r.metrics, r.status,"
+    code += " sorted(m for m in sys.modules if m.startswith('orchestrator.study')))"
+    proc = _python(workdir, code)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split("\n")[-2] == "101 {} ok []"  # 0 to 0.1 s at 1 ms; the study never loaded
+
+
 @pytest.mark.slow
 def test_the_command_line_examples_run_as_written(workdir):
     lines = _lines(_block_starting("iwm-cosim run --scenario accel_0_5"))

@@ -21,7 +21,7 @@ CONST_20_TEST = 3.0  # s of const_20 (the issue's test length); the RMS window i
 def archive(tmp_path_factory):
     for name in ("VehicleRoad", "PmsmUef", "DpccDrive", "DmpcController", "PidController"):
         built_fmu(name)
-    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=ROOT / "ssp")
+    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=ROOT / "ssp", name="IwmEv.ssp")
 
 
 @pytest.mark.slow

@@ -466,10 +466,10 @@ def test_free_after_a_failure_makes_only_the_calls_fmi_allows(status, expected):
 
 def test_the_limits_the_docs_state_are_the_codes():
     """README and docs/design.md state the limits in words; the tests above exercise the constants."""
+    from orchestrator.core.archive import DEFAULT_LIMITS
     from orchestrator.core.execution import Execution
     from orchestrator.core.files import MAX_TEXT_BYTES
     from orchestrator.core.interrupts import GRACE_S
-    from orchestrator.core.ssp.read import DEFAULT_LIMITS
     from orchestrator.core.sweep import MAX_RUNS
 
     readme = (ROOT / "README.md").read_text()

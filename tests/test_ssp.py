@@ -28,11 +28,7 @@ SSD_HEAD = (
     '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
     'xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="x">'
 )
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
+SSD_TAIL = "</ssd:SystemStructureDescription>"
 
 
 def _probe_ssd(**kw) -> bytes:
@@ -101,22 +97,30 @@ def test_variant_by_name_and_by_ssd_path(ssp):
         read_system(ssp, "Pid")
 
 
-def test_schema_violation_names_the_ssd(ssp):
-    bad = SSD_HEAD + '<ssd:System name="s"><ssd:Bogus/></ssd:System></ssd:SystemStructureDescription>'
-    _corrupt(ssp, "Alt.ssd", bad)
-    with pytest.raises(SspError, match=r"Alt\.ssd: not a valid SSP 1\.0 SSD: .*Bogus"):
+@pytest.mark.parametrize(
+    ("member", "edit", "message", "variant"),
+    [
+        (
+            "Alt.ssd",
+            lambda _: SSD_HEAD + '<ssd:System name="s"><ssd:Bogus/></ssd:System>' + SSD_TAIL,
+            r"Alt\.ssd: not a valid SSP 1\.0 SSD: .*Bogus",
+            "Alt",
+        ),
+        (
+            "resources/p.ssv",
+            lambda text: text.replace('value="3.0"', 'value="three"'),
+            r"p\.ssv: not a valid SSP 1\.0 SSV: .*'three'",
+            None,
+        ),
+    ],
+    ids=["schema-violation-names-the-ssd", "invalid-ssv-value-names-the-ssv"],
+)
+def test_invalid_document_is_refused_naming_it(ssp, member, edit, message, variant):
+    _corrupt(ssp, member, edit((ssp / member).read_text()))
+    with pytest.raises(SspError, match=message):
         validate_ssp(ssp)
-    with pytest.raises(SspError, match=r"Alt\.ssd: not a valid SSP 1\.0 SSD"):
-        read_system(ssp, "Alt")
-
-
-def test_invalid_ssv_value_names_the_ssv(ssp):
-    text = (ssp / "resources/p.ssv").read_text().replace('value="3.0"', 'value="three"')
-    _corrupt(ssp, "resources/p.ssv", text)
-    with pytest.raises(SspError, match=r"p\.ssv: not a valid SSP 1\.0 SSV: .*'three'"):
-        read_system(ssp)
-    with pytest.raises(SspError, match=r"p\.ssv: not a valid SSP 1\.0 SSV"):
-        validate_ssp(ssp)
+    with pytest.raises(SspError, match=message):
+        read_system(ssp, variant)
 
 
 def test_invalid_inline_parameter_set_is_rejected(ssp):
@@ -276,7 +280,7 @@ def test_unsupported_structures_are_named(ssp, body, message):
     _corrupt(
         ssp,
         "Alt.ssd",
-        SSD_HEAD + f'<ssd:System name="s">{body}</ssd:System></ssd:SystemStructureDescription>',
+        SSD_HEAD + f'<ssd:System name="s">{body}</ssd:System>' + SSD_TAIL,
     )
     with pytest.raises(SspError, match=message):
         read_system(ssp, "Alt")

@@ -25,7 +25,7 @@ SHORT = 1.5  # s of const_20 per run: the RMS window (from 1 s) half a second lo
 def archive(tmp_path_factory) -> Path:
     for name in ("VehicleRoad", "PmsmUef", "DpccDrive"):
         built_fmu(name)
-    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=SOURCES)
+    return pack(FMU_DIR, tmp_path_factory.mktemp("ssp"), sources=SOURCES, name="IwmEv.ssp")
 
 
 def test_sources_are_what_the_generator_makes_from_the_fmus():
@@ -156,7 +156,7 @@ def test_packed_archive_validates_and_is_reproducible(archive, tmp_path):
         assert {"resources/VehicleRoad.fmu", "resources/PmsmUef.fmu", "resources/DpccDrive.fmu"} <= set(
             a.names()
         )
-    again = pack(FMU_DIR, tmp_path, sources=SOURCES)
+    again = pack(FMU_DIR, tmp_path, sources=SOURCES, name="IwmEv.ssp")
     assert again.read_bytes() == archive.read_bytes()
 
 

@@ -27,11 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 WAIT = 60  # s: the longest any child may take (no hang)
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return kit.build_all(tmp_path_factory.mktemp("fmus"))
-
-
 @pytest.fixture
 def folder(tmp_path, fmus):
     return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": kit.probe_gain_ssd("Limits")})
@@ -162,9 +157,9 @@ def test_runs_are_handed_to_dask_a_window_at_a_time_and_logged_as_they_finish(tm
     crashed: list = []
     pending: list = []
     peak = [0]
-    spec = sw.SweepSpec(path="s", grid={"g.gain": list(range(40))})
+    spec = sw.SweepSpec(path="s", grid={"g.gain": list(range(40))}, run=ScenarioRun())
     rows: dict = {}
-    log = sw._Log(tmp_path / "sweep.csv", list(spec.grid), rows)
+    log = sw._Log(tmp_path / "sweep.csv", list(spec.grid), spec.run, rows)
     inode = os.stat(tmp_path / "sweep.csv").st_ino
     seen = []
 
@@ -195,13 +190,13 @@ def test_the_log_gains_a_column_a_row_brings_and_sweep_csv_ends_in_grid_order(ca
     import pandas as pd
 
     rows: dict = {}
-    log = sw._Log(tmp_path / "log.csv", ["g.gain"], rows)
+    log = sw._Log(tmp_path / "log.csv", ["g.gain"], ScenarioRun(), rows)
     rows[1] = {"g.gain": 2.0, "emc": True, "scenario": "", "status": "ok", "new_metric": 5.0}
     log.add(1)
     assert list(pd.read_csv(tmp_path / "log.csv").columns[-2:]) == ["new_metric", "run"]
     gone = tmp_path / "gone"  # a folder removed under a running sweep: bad output, not a traceback
     gone.mkdir()
-    log = sw._Log(gone / "sweep.csv", ["g.gain"], rows)
+    log = sw._Log(gone / "sweep.csv", ["g.gain"], ScenarioRun(), rows)
     (gone / "sweep.csv").unlink()
     gone.rmdir()
     with pytest.raises(UserError, match=f"--out {gone}: cannot write results: No such file or directory"):

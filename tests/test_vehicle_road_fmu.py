@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import FmuRunner, built_fmu
-from fmpy import extract, read_model_description
-from fmpy.validation import validate_fmu
+from conftest import FmuRunner, checked_model_description, discarded_step_log, fmu_fixtures
 
 from fmus.models.road import RoadProfile, RoadSpec, road_to_parameters
 from fmus.models.scenario import PAPER_SCENARIOS, scenario_to_parameters
@@ -29,25 +27,12 @@ STATE_OUTPUTS = [
 ]
 
 
-@pytest.fixture(scope="module")
-def fmu():
-    return built_fmu(NAME)
-
-
-@pytest.fixture(scope="module")
-def unzipdir(fmu, tmp_path_factory):
-    return extract(str(fmu), str(tmp_path_factory.mktemp("vehicle_road")))
+fmu, unzipdir = fmu_fixtures(NAME, "vehicle_road")
 
 
 def test_model_description_validates_with_units_and_dependencies(fmu):
-    assert validate_fmu(str(fmu)) == []
-    md = read_model_description(str(fmu))
-    units = {u.name for u in md.unitDefinitions}
+    md = checked_model_description(fmu)
     variables = {v.name: v for v in md.modelVariables}
-    for v in md.modelVariables:
-        assert v.description, v.name
-        if v.type == "Real":
-            assert v.unit in units, v.name
     assert float(md.defaultExperiment.stopTime) == 10.0
     assert float(md.defaultExperiment.stepSize) == pytest.approx(1e-3)
     inputs = {n for n, v in variables.items() if v.causality == "input"}
@@ -204,15 +189,7 @@ def test_scenario_from_parameters_alone(fmu, unzipdir):
     ],
 )
 def test_invalid_parameter_fails_the_step_with_a_reason(fmu, unzipdir, params, reason):
-    from orchestrator.core.errors import SimulationError
-
-    run = FmuRunner(fmu, "bad", unzipdir).init(**params)
-    try:
-        with pytest.raises(SimulationError, match="discard"):
-            run.step(1e-3)
-    finally:
-        run.free()
-    assert reason in run.log()
+    assert reason in discarded_step_log(FmuRunner(fmu, "bad", unzipdir).init(**params))
 
 
 @pytest.mark.parametrize("track_width", [1.33, 1.5])

@@ -15,6 +15,11 @@ from .vertical import LinearVerticalModel
 __all__ = ["CoupledSystem", "coupled_system", "with_uef_stiffness"]
 
 
+def _dimension(block: str, axis: int, doc: str) -> property:
+    """A read-only ``int`` property: the size of the array field ``block`` along ``axis``."""
+    return property(lambda self: getattr(self, block).shape[axis], doc=doc)
+
+
 @dataclass(frozen=True)
 class CoupledSystem:
     """Continuous-time decomposition of eq. 29: ``M`` corner subsystems coupled through the body.
@@ -87,29 +92,12 @@ class CoupledSystem:
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} is not finite")
 
-    @property
-    def M(self) -> int:
-        return self.A_i.shape[0]
-
-    @property
-    def n(self) -> int:
-        return self.A_i.shape[1]
-
-    @property
-    def n5(self) -> int:
-        return self.A_5.shape[0]
-
-    @property
-    def nw(self) -> int:
-        return self.B_wi.shape[2]
-
-    @property
-    def p(self) -> int:
-        return self.C_i.shape[1]
-
-    @property
-    def p5(self) -> int:
-        return self.C_5.shape[0]
+    M = _dimension("A_i", 0, "Number of corner subsystems")
+    n = _dimension("A_i", 1, "States per corner")
+    n5 = _dimension("A_5", 0, "Body states")
+    nw = _dimension("B_wi", 2, "Disturbances per corner")
+    p = _dimension("C_i", 1, "Outputs per corner")
+    p5 = _dimension("C_5", 0, "Body outputs")
 
     def full(self) -> LinearPlant:
         """The assembled system: ``x = [x_1..x_M, x_5]``, ``u = [u_1..u_M]``,

@@ -339,6 +339,14 @@ def _drive_outputs(s, p, out):
     out[9] = s[_S_IQREF]
 
 
+def _state_view(kind: type, index: int, doc: str) -> property:
+    """A read-only property: the state vector's entry ``index`` as ``kind`` (``float``, ``bool``),
+    or for ``complex`` the pair at ``index, index + 1`` (real, imaginary)."""
+    if kind is complex:
+        return property(lambda self: _c(self._s, index), doc=doc)
+    return property(lambda self: kind(self._s[index]), doc=doc)
+
+
 class DpccDriveModel:
     """One drive with its own clock: control instants at ``t0 + k*ts`` regardless of the macro step.
 
@@ -398,40 +406,13 @@ class DpccDriveModel:
         """s, the drive's time (None before the first advance without t0)."""
         return None if math.isnan(self._s[_S_T]) else float(self._s[_S_T])
 
-    @property
-    def i(self) -> complex:
-        """A, dq current i_d + j i_q."""
-        return complex(self._s[_S_I], self._s[_S_I + 1])
-
-    @property
-    def u_applied(self) -> complex:
-        """V, dq voltage acting now."""
-        return complex(self._s[_S_U], self._s[_S_U + 1])
-
-    @property
-    def saturated(self) -> bool:
-        """The last command was voltage-limited."""
-        return bool(self._s[_S_SAT])
-
-    @property
-    def d_hat(self) -> complex:
-        """V, estimated voltage disturbance (model error) of the current loop."""
-        return complex(self._s[_S_DHAT], self._s[_S_DHAT + 1])
-
-    @property
-    def x_int(self) -> float:
-        """N, speed-PI integrator (force)."""
-        return float(self._s[_S_XINT])
-
-    @property
-    def i_q_ref(self) -> float:
-        """A, q-current reference of the latest control instant."""
-        return float(self._s[_S_IQREF])
-
-    @property
-    def theta_e(self) -> float:
-        """rad, electrical angle in [0, 2*pi)."""
-        return float(self._s[_S_THETA])
+    i = _state_view(complex, _S_I, "A, dq current i_d + j i_q.")
+    u_applied = _state_view(complex, _S_U, "V, dq voltage acting now.")
+    saturated = _state_view(bool, _S_SAT, "The last command was voltage-limited.")
+    d_hat = _state_view(complex, _S_DHAT, "V, estimated voltage disturbance (model error), current loop.")
+    x_int = _state_view(float, _S_XINT, "N, speed-PI integrator (force).")
+    i_q_ref = _state_view(float, _S_IQREF, "A, q-current reference of the latest control instant.")
+    theta_e = _state_view(float, _S_THETA, "rad, electrical angle in [0, 2*pi).")
 
     # -- stepping -------------------------------------------------------------------------------
     def advance(self, t: float, h: float, v_ref: float, vx: float, omega: float, *, iq_ref=None):

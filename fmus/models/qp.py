@@ -11,6 +11,7 @@ never from OSQP's internal iterate, so a restored solver continues bit for bit a
 from __future__ import annotations
 
 import math
+import signal
 
 import numpy as np
 import osqp
@@ -22,6 +23,9 @@ __all__ = ["SoftQp", "osqp_settings", "CHECK_TERMINATION"]
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 _OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum comparisons per solve
+# OSQP takes SIGINT for itself while it solves (and ends the solve with this status): the user's
+# Ctrl-C, which the host must still see
+_INTERRUPTED = int(osqp.SolverStatus.OSQP_SIGINT)
 CHECK_TERMINATION = 1
 _LIVE = ("solver", "_core", "_info", "_sol")  # the OSQP workspace and views of it: never pickled
 
@@ -172,6 +176,8 @@ class SoftQp:
             x = res.x if info.status_val in _OK_VALUES else None
         self.run_time += info.run_time
         self._solved = True
+        if info.status_val == _INTERRUPTED:
+            signal.raise_signal(signal.SIGINT)  # passed on to the host's handler
         if x is None:
             self.restart()
             return None, int(info.iter)

@@ -40,6 +40,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .corners import CORNERS
 from .jit import elementwise, kernel
 from .params import NON_NEGATIVE, POSITIVE, Rule, check_fields
 
@@ -74,7 +75,6 @@ __all__ = [
     "OUTPUTS",
 ]
 
-CORNERS = ("fl", "fr", "rl", "rr")
 GRAVITY = 9.81  # m/s^2
 
 # second-order coordinates q (vertical_matrices) and DMPC state order x (linear_model)
@@ -458,6 +458,25 @@ class LinearVerticalModel:
     body_outputs = slice(12, 15)
 
 
+_STATE_BLOCKS = ("A_i", "A_i5", "B_i", "B_wi", "A_5", "A_5i", "B_5i", "B_w5")
+_OUTPUT_BLOCKS = ("C_i", "C_i5", "D_i", "E_wi", "C_5", "C_5i", "D_5i", "E_w5")
+
+
+def _subsystem_blocks(m, n, e, rows, row5, xs, ws, x5, w5) -> tuple:
+    """The eq. 29 blocks of one equation (``m x + n u + e w``) taken at the corner ``rows`` and the
+    body ``row5``: ``m_i``, ``m_i5``, ``n_i``, ``e_wi``, ``m_5``, ``m_5i``, ``n_5i``, ``e_w5``."""
+    return (
+        tuple(m[r, x] for r, x in zip(rows, xs, strict=True)),
+        tuple(m[r, x5] for r in rows),
+        tuple(n[r, i : i + 1] for i, r in enumerate(rows)),
+        tuple(e[r][:, w] for r, w in zip(rows, ws, strict=True)),
+        m[row5, x5],
+        tuple(m[row5, x] for x in xs),
+        tuple(n[row5, i : i + 1] for i in range(4)),
+        e[row5][:, w5],
+    )
+
+
 def linear_model(p: VerticalParams | None = None) -> LinearVerticalModel:
     """The linear vertical model and its subsystem decomposition, from :func:`vertical_matrices`."""
     p = VerticalParams() if p is None else p
@@ -503,6 +522,8 @@ def linear_model(p: VerticalParams | None = None) -> LinearVerticalModel:
     x5, w5, y5 = LinearVerticalModel.body_states, list(LinearVerticalModel.body_disturbances), slice(12, 15)
     for arr in (A, B, Bw, Bg, C, D, Ew):
         arr.setflags(write=False)
+    state_blocks = _subsystem_blocks(A, B, Bw, xs, x5, xs, ws, x5, w5)
+    output_blocks = _subsystem_blocks(C, D, Ew, ys, y5, xs, ws, x5, w5)
     return LinearVerticalModel(
         params=p,
         A=A,
@@ -512,20 +533,6 @@ def linear_model(p: VerticalParams | None = None) -> LinearVerticalModel:
         C=C,
         D=D,
         E_w=Ew,
-        A_i=tuple(A[x, x] for x in xs),
-        A_i5=tuple(A[x, x5] for x in xs),
-        B_i=tuple(B[x, i : i + 1] for i, x in enumerate(xs)),
-        B_wi=tuple(Bw[x][:, w] for x, w in zip(xs, ws, strict=True)),
-        A_5=A[x5, x5],
-        A_5i=tuple(A[x5, x] for x in xs),
-        B_5i=tuple(B[x5, i : i + 1] for i in range(4)),
-        B_w5=Bw[x5][:, w5],
-        C_i=tuple(C[y, x] for y, x in zip(ys, xs, strict=True)),
-        C_i5=tuple(C[y, x5] for y in ys),
-        D_i=tuple(D[y, i : i + 1] for i, y in enumerate(ys)),
-        E_wi=tuple(Ew[y][:, w] for y, w in zip(ys, ws, strict=True)),
-        C_5=C[y5, x5],
-        C_5i=tuple(C[y5, x] for x in xs),
-        D_5i=tuple(D[y5, i : i + 1] for i in range(4)),
-        E_w5=Ew[y5][:, w5],
+        **dict(zip(_STATE_BLOCKS, state_blocks, strict=True)),
+        **dict(zip(_OUTPUT_BLOCKS, output_blocks, strict=True)),
     )

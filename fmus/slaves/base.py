@@ -352,11 +352,7 @@ class IwmSlave(Fmi2Slave):
             if self.failure is not None:
                 return [math.nan if v in self._outputs else float(self.reals[v]) for v in vrs]
             return self.reals.take(entry[1]).tolist()
-        try:
-            return super().get_real(vrs)
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2GetReal{list(vrs)}: {type(exc).__name__}: {exc}")
-            return [math.nan] * len(vrs)
+        return self._guarded("GetReal", super().get_real, vrs, failed=[math.nan] * len(vrs))
 
     def set_real(self, vrs, values):
         entry = self._indices(vrs, self._fast_set, True)
@@ -367,36 +363,29 @@ class IwmSlave(Fmi2Slave):
                 self.reals[entry[1]] = vals
                 self._stale = True
                 return
-        try:  # a non-finite value or a parameter: one variable at a time, with the messages
-            super().set_real(vrs, values)
+        # a non-finite value or a parameter: one variable at a time, with the messages
+        self._guarded("SetReal", super().set_real, vrs, values)
+
+    def _guarded(self, call: str, method, vrs, *args, failed=None):
+        """``method(vrs, *args)``; an exception in it fails the instance with a message naming
+        ``fmi2<call>`` and the value references, and ``failed`` is returned instead."""
+        try:
+            return method(vrs, *args)
         except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2SetReal{list(vrs)}: {type(exc).__name__}: {exc}")
+            self.fail(f"fmi2{call}{list(vrs)}: {type(exc).__name__}: {exc}")
+            return failed
 
     def get_integer(self, vrs):
-        try:
-            return super().get_integer(vrs)
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2GetInteger{list(vrs)}: {type(exc).__name__}: {exc}")
-            return [0] * len(vrs)
+        return self._guarded("GetInteger", super().get_integer, vrs, failed=[0] * len(vrs))
 
     def set_integer(self, vrs, values):
-        try:
-            super().set_integer(vrs, values)
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2SetInteger{list(vrs)}: {type(exc).__name__}: {exc}")
+        self._guarded("SetInteger", super().set_integer, vrs, values)
 
     def get_boolean(self, vrs):
-        try:
-            return super().get_boolean(vrs)
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2GetBoolean{list(vrs)}: {type(exc).__name__}: {exc}")
-            return [False] * len(vrs)
+        return self._guarded("GetBoolean", super().get_boolean, vrs, failed=[False] * len(vrs))
 
     def set_boolean(self, vrs, values):
-        try:
-            super().set_boolean(vrs, values)
-        except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2SetBoolean{list(vrs)}: {type(exc).__name__}: {exc}")
+        self._guarded("SetBoolean", super().set_boolean, vrs, values)
 
     # -- FMU state (pythonfmu calls these; none may raise, see the module docstring) ----------------
     def state_signature(self) -> str:

@@ -29,6 +29,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
+    jsons: list[tuple[argparse.ArgumentParser, str]] = []
+
+    def command(*args, func, json_help: str = "print one JSON object on stdout", **does):
+        """A command's parser: what it runs and does (``set_defaults``), ``--json`` last."""
+        cmd = sub.add_parser(*args, **{k: does.pop(k) for k in ("help", "description") if k in does})
+        cmd.set_defaults(func=func, **does)
+        jsons.append((cmd, json_help))
+        return cmd
+
     def ssp_arg(p):
         p.add_argument(
             "ssp",
@@ -39,16 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
             "the working folder, else the one built in the project folder)",
         )
 
+    def seconds(p, flag: str, metavar: str, text: str) -> None:
+        """An option taking a positive number of seconds."""
+        p.add_argument(flag, type=c.positive_float, metavar=metavar, help=text)
+
     def sim_args(p):
-        p.add_argument(
-            "--stop-time",
-            type=c.positive_float,
-            metavar="T",
-            help="stop time in s (default: the scenario's duration)",
-        )
-        p.add_argument(
-            "--step", type=c.positive_float, metavar="H", help="macro step in s (default: the SSP's)"
-        )
+        seconds(p, "--stop-time", "T", "stop time in s (default: the scenario's duration)")
+        seconds(p, "--step", "H", "macro step in s (default: the SSP's)")
         p.add_argument(
             "--algorithm",
             choices=tuple(ALGORITHMS),
@@ -89,8 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
                 help="override a parameter (repeatable)",
             )
 
-    p = sub.add_parser(
-        "run", help="run one scenario of one variant", description="Run one scenario of one SSP variant."
+    p = command(
+        "run",
+        func=c.cmd_run,
+        steps_fmus=True,
+        plots=True,
+        help="run one scenario of one variant",
+        description="Run one scenario of one SSP variant.",
     )
     ssp_arg(p)
     case_args(p, overrides=False)
@@ -107,20 +118,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SIGNALS",
         help="comma-separated instance.variable list (default: the metric signals)",
     )
-    p.add_argument(
-        "--interval",
-        type=c.positive_float,
-        metavar="S",
-        help="recording interval in s (default: the macro step)",
-    )
+    seconds(p, "--interval", "S", "recording interval in s (default: the macro step)")
     p.add_argument(
         "--out", metavar="DIR", help="write recording (Parquet, CSV), metrics JSON and PNG traces here"
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_run, steps_fmus=True, plots=True)
 
-    p = sub.add_parser(
+    p = command(
         "compare",
+        func=c.cmd_compare,
+        steps_fmus=True,
         help="run a scenario over variants and EMC on/off",
         description="Compare variants (and EMC on/off) on one scenario.",
     )
@@ -131,11 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--emc", choices=("both", "on", "off"), default="on", help="EMC on, off or both (default on)"
     )
     sim_args(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_compare, steps_fmus=True)
 
-    p = sub.add_parser(
+    p = command(
         "export",
+        func=c.cmd_export,
         help="write one variant and scenario as a single-system SSP for other tools",
         description="Write a ready-to-run single-system SSP (SystemStructure.ssd, the FMUs it "
         "needs, the variant's bindings, the scenario and the overrides applied) that libcosim, "
@@ -144,11 +149,10 @@ def build_parser() -> argparse.ArgumentParser:
     ssp_arg(p)
     case_args(p)
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_export)
 
-    p = sub.add_parser(
+    p = command(
         "validate",
+        func=c.cmd_validate,
         help="validate SSP archives/folders and FMUs",
         description="Validate SSPs (every SSD/SSV against the SSP 1.0 schemas, every variant "
         "resolved against its FMUs) and FMUs.",
@@ -160,18 +164,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="treat warnings (fmpy findings the orchestrator runs with, e.g. a stock pythonfmu FMU's "
         "missing InitialUnknowns) as errors",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_validate)
 
-    p = sub.add_parser(
-        "scenarios", help="list the scenario parameter sets", description="List the scenarios of an SSP."
+    p = command(
+        "scenarios",
+        func=c.cmd_scenarios,
+        help="list the scenario parameter sets",
+        description="List the scenarios of an SSP.",
     )
     ssp_arg(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_scenarios)
 
-    p = sub.add_parser(
+    p = command(
         "container",
+        func=c.cmd_container,
         help="the whole coupled system as one FMU (fmu-manipulation-toolbox)",
         description="Build one FMI 2.0 co-simulation FMU holding every component of an SSP variant, "
         "wired as the SSD, with the variant's parameter bindings, a scenario and --set overrides as "
@@ -179,18 +183,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ssp_arg(p)
     case_args(p, "const_20")
-    p.add_argument(
-        "--step", type=c.positive_float, metavar="H", help="internal step in s (default: the SSP's)"
-    )
-    p.add_argument(
-        "--stop-time", type=c.positive_float, metavar="T", help="default stop time (default: the scenario's)"
-    )
+    seconds(p, "--step", "H", "internal step in s (default: the SSP's)")
+    seconds(p, "--stop-time", "T", "default stop time (default: the scenario's)")
     p.add_argument("--out", required=True, metavar="FILE.fmu", help="the FMU to write")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_container)
 
-    p = sub.add_parser(
+    p = command(
         "convergence",
+        func=c.cmd_convergence,
+        steps_fmus=True,
+        plots=True,
         help="the co-simulation's error against the monolithic reference",
         description="Run the co-simulation at H, H/2, H/4 (H the default macro step) under every "
         "master algorithm with the interface-Jacobian and the plain zero-order-hold coupling, and "
@@ -211,16 +212,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--couplings", metavar="C,...", help="UEF couplings (default jacobian,zoh)", default="jacobian,zoh"
     )
-    p.add_argument(
-        "--reference-step", type=c.positive_float, metavar="S", help="reference step in s (default 1e-4)"
-    )
-    p.add_argument("--stop-time", type=c.positive_float, metavar="T", help="stop time (default: scenario)")
+    seconds(p, "--reference-step", "S", "reference step in s (default 1e-4)")
+    seconds(p, "--stop-time", "T", "stop time (default: scenario)")
     p.add_argument("--out", metavar="DIR", help="write convergence.json, convergence.csv and a PNG here")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_convergence, steps_fmus=True, plots=True)
 
-    p = sub.add_parser(
+    p = command(
         "paper",
+        func=c.cmd_paper,
+        plots=True,
         help="the paper's study: tables, figures, findings",
         description="Run the paper's study from the SSP: the UEF characteristic; every scenario "
         "(constant 5-20 m/s, the acceleration and deceleration phases, the fishhook) passive with "
@@ -232,11 +231,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="results", help="output folder (default results)")
     p.add_argument("--quick", action="store_true", help="stop each run 1 s after its RMS window opens")
     p.add_argument("--workers", type=int, default=2, metavar="N", help="parallel runs (default 2)")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_paper, plots=True)
 
-    p = sub.add_parser(
+    p = command(
         "sweep",
+        func=c.cmd_sweep,
         help="parameter sweep on Dask",
         description="Run the Cartesian product of a SPEC's [grid] (TOML or JSON; see "
         "orchestrator/core/sweep.py) on Dask and write one row of metrics per point.",
@@ -251,15 +249,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="local worker processes (default 2; at most one per run and per CPU core)",
     )
     p.add_argument("--out", metavar="DIR", help="write sweep.csv and sweep.json here")
-    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    p.set_defaults(func=c.cmd_sweep)
 
-    p = sub.add_parser(
+    p = command(
         "uef",
+        func=c.cmd_uef,
+        plots=True,
+        json_help="print the table as one JSON object on stdout",
         help="tabulate and plot the motor's UEF against eccentricity",
         description="Tabulate and plot the motor's UEF against eccentricity.",
     )
     p.add_argument("--out", metavar="DIR", default="results/uef", help="output folder (default results/uef)")
-    p.add_argument("--json", action="store_true", help="print the table as one JSON object on stdout")
-    p.set_defaults(func=c.cmd_uef, plots=True)
+    for cmd, text in jsons:
+        cmd.add_argument("--json", action="store_true", help=text)
     return parser

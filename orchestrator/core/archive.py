@@ -21,7 +21,9 @@ from lxml import etree
 from orchestrator.core.errors import SspError
 from orchestrator.core.files import MAX_TEXT_BYTES, read_limited, regular_file
 
-__all__ = ["Archive", "Limits", "DEFAULT_LIMITS", "parse_xml"]
+__all__ = ["Archive", "Limits", "DEFAULT_LIMITS", "parse_xml", "write_zip"]
+
+_EPOCH = (1980, 1, 1, 0, 0, 0)  # every member's time stamp: the same members give the same bytes
 
 
 @dataclass(frozen=True)
@@ -233,3 +235,14 @@ class Archive:
 
     def __repr__(self):
         return f"{type(self).__name__}({str(self.path)!r})"
+
+
+def write_zip(path: str | Path, members: dict[str, bytes]) -> None:
+    """Write ``members`` (archive name -> bytes) to the zip ``path``: sorted, deflated, dated
+    1980-01-01, so the same members give the same bytes."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for arcname in sorted(members):
+            info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, members[arcname])

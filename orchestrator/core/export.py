@@ -57,7 +57,7 @@ def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None
     variant with its scenario and overrides (``comp.param=value``, as ``iwm-cosim run --set``)
     applied. Returns a summary (``out``, ``variant``, ``scenario``, ``overrides``, ``stop_time``
     and ``step_size`` in s, ``components``). Raises :class:`UserError` (bad input, named)."""
-    from orchestrator.core.pack import write_zip
+    from orchestrator.core.archive import write_zip
     from orchestrator.core.ssp.read import read_system, validate_ssp
 
     out = utf8_path(out, "--out")

@@ -1,12 +1,13 @@
-"""Pack ``build/ssp/IwmEv.ssp`` from the SSP sources (``ssp/``) and the built FMUs
-(``python -m orchestrator.core.pack --fmus build/fmus --out build/ssp``).
+"""Pack an SSP archive from a folder of SSP sources (root-level ``*.ssd`` variants and
+``resources/**/*.ssv``) and a folder of built FMUs (``python -m orchestrator.core.pack --sources
+ssp --fmus build/fmus --name IwmEv.ssp --out build/ssp``, as ``make ssp`` does).
 
 The archive holds the variant SSDs at its root and the SSVs and FMUs under ``resources/``.
 A variant whose FMUs are not in ``--fmus`` is left out (and said so on stderr). Members are
 sorted and time-stamped 1980-01-01, so the same inputs give the same bytes. The packed archive
 is then checked as the orchestrator reads it: every SSD/SSV against the SSP 1.0 schemas, and
 every variant against its FMUs (connectors, connections, parameter names), so stale sources
-fail here with the file and name (regenerate them with ``python -m orchestrator.study.sspgen``).
+fail here with the file and name.
 """
 
 from __future__ import annotations
@@ -15,17 +16,13 @@ import argparse
 import os
 import sys
 import tempfile
-import zipfile
 from pathlib import Path
 
+from orchestrator.core.archive import write_zip
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import read_limited
 
-__all__ = ["pack", "write_zip", "main", "ARCHIVE"]
-
-ROOT = Path(__file__).resolve().parents[2]
-ARCHIVE = "IwmEv.ssp"
-_EPOCH = (1980, 1, 1, 0, 0, 0)
+__all__ = ["pack", "main"]
 
 
 def _sources(sources: Path) -> tuple[dict[str, Path], dict[str, Path]]:
@@ -41,21 +38,8 @@ def _fmu_sources(ssd: Path) -> list[str]:
     return sorted({c.get("source") for c in root.iter(f"{{{NS['ssd']}}}Component")})
 
 
-def write_zip(path: str | Path, members: dict[str, bytes]) -> None:
-    """Write ``members`` (archive name -> bytes) to the zip ``path``: sorted, deflated, dated
-    1980-01-01, so the same members give the same bytes."""
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
-        for arcname in sorted(members):
-            info = zipfile.ZipInfo(arcname, date_time=_EPOCH)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            zf.writestr(info, members[arcname])
-
-
-def pack(
-    fmus: str | Path, out: str | Path, *, sources: str | Path = ROOT / "ssp", name: str = ARCHIVE
-) -> Path:
-    """Pack and check the archive; returns its path. Raises :class:`UserError`."""
+def pack(fmus: str | Path, out: str | Path, *, sources: str | Path, name: str = "System.ssp") -> Path:
+    """Pack and check the archive ``out/name``; returns its path. Raises :class:`UserError`."""
     from orchestrator.core.archive import DEFAULT_LIMITS
     from orchestrator.core.execution import Execution
     from orchestrator.core.ssp.read import read_system, validate_ssp
@@ -109,10 +93,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--fmus", default="build/fmus", help="folder of the built FMUs (default build/fmus)")
     parser.add_argument("--out", default="build/ssp", help="output folder (default build/ssp)")
-    parser.add_argument("--sources", default=str(ROOT / "ssp"), help="SSP sources (default: the repo's ssp/)")
+    parser.add_argument("--sources", required=True, help="folder of the SSP sources")
+    parser.add_argument("--name", default="System.ssp", help="the archive's file name (default System.ssp)")
     args = parser.parse_args(argv)
     try:
-        path = pack(args.fmus, args.out, sources=args.sources)
+        path = pack(args.fmus, args.out, sources=args.sources, name=args.name)
     except UserError as exc:
         print(f"pack: error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2

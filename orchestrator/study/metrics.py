@@ -23,10 +23,12 @@ scenario uses the whole recording.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fmus.models.corners import CORNERS
 from orchestrator.core.observer import analysis_window
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
@@ -34,6 +36,9 @@ if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is mad
 
 __all__ = [
     "CORNERS",
+    "Metric",
+    "METRICS",
+    "EXTRA",
     "METRIC_KEYS",
     "default_signals",
     "METRIC_UNITS",
@@ -44,24 +49,51 @@ __all__ = [
     "signal_rms",
 ]
 
-CORNERS = ("fl", "fr", "rl", "rr")
 VEHICLE = "vehicle"
 _BODY = {"bva_rms": "az", "roll_rms": "roll", "pitch_rms": "pitch"}
 _CORNER = {"sd_rms": "susp_defl_{c}", "tdl_rms": "tire_load_{c}", "re_rms": "ecc_{c}"}
 _FISHHOOK = {"yaw_rate_rms": "yaw_rate", "sideslip_rms": "sideslip"}
-METRIC_KEYS = ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms")
-# SI unit of every metric key, as the FMUs write units
-METRIC_UNITS = {
-    "bva_rms": "m/s2",
-    "sd_rms": "m",
-    "tdl_rms": "N",
-    "roll_rms": "rad",
-    "pitch_rms": "rad",
-    "re_rms": "m",
-    "yaw_rate_rms": "rad/s",
-    "sideslip_rms": "rad",
-    "rcf_max": "1",
+
+
+@dataclass(frozen=True)
+class Metric:
+    """How a metric is named and shown: ``label`` in tables, ``short`` in the findings' evidence,
+    ``unit`` its SI unit as the FMUs write units, ``shown``/``scale`` the unit the tables and
+    figures show it in (the paper's) and the factor from SI to it."""
+
+    key: str
+    label: str
+    short: str
+    unit: str
+    shown: str
+    scale: float = 1.0
+
+
+# every metric the runs give, the paper's six first, then the fishhook's lateral ones
+METRICS = {
+    m.key: m
+    for m in (
+        Metric("bva_rms", "Body acceleration", "BVA", "m/s2", "m/s²"),
+        Metric("sd_rms", "Suspension deflection", "SD", "m", "cm", 100.0),
+        Metric("tdl_rms", "Tyre dynamic load", "TDL", "N", "N"),
+        Metric("roll_rms", "Body roll angle", "roll", "rad", "rad"),
+        Metric("pitch_rms", "Body pitch angle", "pitch", "rad", "rad"),
+        Metric("re_rms", "Relative eccentricity", "RE", "m", "mm", 1000.0),
+        Metric("yaw_rate_rms", "Yaw rate", "yaw rate", "rad/s", "rad/s"),
+        Metric("sideslip_rms", "Sideslip angle", "sideslip", "rad", "rad"),
+        Metric("rcf_max", "Rollover critical factor, max", "RCF max", "1", "–"),
+    )
 }
+# what the paper's study tabulates beside them (not metrics of a run: computed from its recording)
+EXTRA = {
+    m.key: m
+    for m in (
+        Metric("uef_rms", "UEF, front left", "UEF", "N", "N"),
+        Metric("rcf_rms", "Rollover critical factor", "RCF", "1", "–"),
+    )
+}
+METRIC_KEYS = tuple(METRICS)[:6]
+METRIC_UNITS = {k: m.unit for k, m in METRICS.items()}  # SI unit of every metric key
 
 
 def metric_signals() -> list[str]:

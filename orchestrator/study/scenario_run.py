@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, ClassVar
 from orchestrator.core import simulation
 from orchestrator.core.errors import UserError
 from orchestrator.core.execution import Execution
-from orchestrator.core.simulation import Prepared, RunResult, RunSpec
+from orchestrator.core.simulation import RunResult, RunSpec
 from orchestrator.study import metrics as met
 from orchestrator.study.coupling import NoEmc, ZohCoupling, warn_coupling
 from orchestrator.study.scenarios import SCENARIO_COMPONENT, vehicle_scenario
@@ -27,18 +27,7 @@ from orchestrator.study.scenarios import SCENARIO_COMPONENT, vehicle_scenario
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
 
-__all__ = [
-    "DEFAULT_SSP",
-    "SSP_ENV",
-    "default_ssp",
-    "COUPLINGS",
-    "ScenarioRun",
-    "RunResult",
-    "Prepared",
-    "prepared",
-    "run",
-    "sweep",
-]
+__all__ = ["DEFAULT_SSP", "SSP_ENV", "default_ssp", "COUPLINGS", "ScenarioRun", "prepared", "run", "sweep"]
 
 DEFAULT_SSP = Path("build/ssp/IwmEv.ssp")  # where `make ssp` writes it, in the project folder
 SSP_ENV = "IWM_COSIM_SSP"

@@ -37,13 +37,12 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from fmus.models.corners import CORNER_NAMES, CORNERS
 from orchestrator.core.ssp.write import BASE_UNITS, Binding, Comp, Conn, ssd_xml, ssv_xml
 
 __all__ = ["CORNERS", "VARIANTS", "generate", "write", "main"]
 
 ROOT = Path(__file__).resolve().parents[2]
-CORNERS = ("fl", "fr", "rl", "rr")
-CORNER_NAMES = {"fl": "front left", "fr": "front right", "rl": "rear left", "rr": "rear right"}
 VEHICLE, UEF, DRIVE = "VehicleRoad", "PmsmUef", "DpccDrive"
 #: variant -> controller FMU (None: passive)
 VARIANTS = {"SystemStructure": "DmpcController", "Pid": "PidController", "Passive": None}

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from orchestrator.study.metrics import METRIC_KEYS, signal_rms
-from orchestrator.study.paper.tables import CONTROLLERS, DISPLAY, run_values
+from orchestrator.study.paper.tables import CONTROLLERS, DISPLAY, UEF_DISPLAY, run_values
 
 __all__ = [
     "EMC_LABELS",
@@ -111,7 +111,7 @@ def figure_rms(results: dict, names: list[str], labels: list[str], xlabel: str, 
         return None
     x = list(range(len(cols)))
     keys = list(METRIC_KEYS) + ["uef_rms"]
-    display = {**DISPLAY, "uef_rms": ("UEF, front left", "N", 1.0)}
+    display = {**DISPLAY, **UEF_DISPLAY}
     fig = figure(figsize=(13, 6.4))
     axes = fig.subplots(2, 4).ravel()
     for ax, key in zip(axes, keys, strict=False):

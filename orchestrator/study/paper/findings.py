@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.study.metrics import METRIC_KEYS, percent_change
+from orchestrator.study.metrics import EXTRA, METRIC_KEYS, METRICS, percent_change
 from orchestrator.study.paper.tables import run_values
 
 __all__ = ["MUCH", "LITTLE", "PAPER_MIN_REDUCTION", "RESONANCE", "findings", "markdown_findings", "verdict"]
@@ -27,15 +27,7 @@ CONST = ("const_5", "const_10", "const_15", "const_20")
 ACCEL = ("accel_0_5", "accel_5_10", "accel_10_15", "accel_15_20")
 DECEL = ("decel_20_15", "decel_15_10", "decel_10_5", "decel_5_0")
 # the evidence's short names (the report's opening note spells them out)
-SHORT = {
-    "bva_rms": "BVA",
-    "sd_rms": "SD",
-    "tdl_rms": "TDL",
-    "roll_rms": "roll",
-    "pitch_rms": "pitch",
-    "re_rms": "RE",
-}
-SHORT["uef_rms"] = "UEF"
+SHORT = {k: METRICS[k].short for k in METRIC_KEYS} | {"uef_rms": EXTRA["uef_rms"].short}
 
 
 def verdict(parts: list[bool]) -> str:
@@ -49,6 +41,12 @@ def _change(results, scenario, variant="Passive"):
     on = run_values(results.get(f"{scenario}_{variant}_emc_on"))
     off = run_values(results.get(f"{scenario}_{variant}_emc_off"))
     return (percent_change(on, off), on, off) if on and off else (None, on, off)
+
+
+def _changes(results, names) -> dict:
+    """Each run of ``names`` that has its EMC-off twin: its metrics' per-cent changes with EMC."""
+    ch = {n: _change(results, n)[0] for n in names}
+    return {n: c for n, c in ch.items() if c}
 
 
 def _pct(changes: dict, keys) -> str:
@@ -67,6 +65,7 @@ def _row(section, claim, rule, parts, evidence) -> dict:
 
 
 def _missing(section, claim, rule, what) -> dict:
+    what = what if isinstance(what, str) else ", ".join(what)
     return {
         "section": section,
         "claim": claim,
@@ -79,10 +78,8 @@ def _missing(section, claim, rule, what) -> dict:
 def _constant(results):
     claim = "At constant speed the EMC raises RE and the UEF much, the other vertical metrics little."
     rule = f"RE and UEF RMS rise ≥ {MUCH:g} % at every speed; every other metric |change| ≤ {LITTLE:g} %."
-    ch = {n: _change(results, n)[0] for n in CONST}
-    ch = {n: c for n, c in ch.items() if c}
-    if not ch:
-        return _missing("3.1", claim, rule, ", ".join(CONST))
+    if not (ch := _changes(results, CONST)):
+        return _missing("3.1", claim, rule, CONST)
     others = [k for k in METRIC_KEYS if k != "re_rms"]
     a = all(c["re_rms"] >= MUCH and c.get("uef_rms", -1e9) >= MUCH for c in ch.values())
     b = all(abs(c[k]) <= LITTLE for c in ch.values() for k in others)
@@ -93,10 +90,8 @@ def _constant(results):
 def _tyre_load(results):
     claim = "At constant speed the tyre dynamic load with EMC is slightly lower than without (Fig. 5)."
     rule = f"TDL RMS changes with EMC by between −{LITTLE:g} % and 0 % at every speed."
-    ch = {n: _change(results, n)[0] for n in CONST}
-    ch = {n: c for n, c in ch.items() if c}
-    if not ch:
-        return _missing("3.1", claim, rule, ", ".join(CONST))
+    if not (ch := _changes(results, CONST)):
+        return _missing("3.1", claim, rule, CONST)
     parts = [-LITTLE <= c["tdl_rms"] < 0 for c in ch.values()]
     return _row(
         "3.1", claim, rule, parts, "; ".join(f"{n}: TDL {c['tdl_rms']:+.1f} %" for n, c in ch.items())
@@ -137,8 +132,7 @@ def _phases(results, names, section, claim, worst, timing: bool):
         )
         + "."
     )
-    ch = {n: _change(results, n)[0] for n in names}
-    ch = {n: c for n, c in ch.items() if c}
+    ch = _changes(results, names)
     if worst not in ch:
         return _missing(section, claim, rule, worst)
     w = ch[worst]

@@ -51,32 +51,19 @@ FIGURES = {
 
 def _figures(results: dict, out: Path, scenarios: dict) -> dict[str, Path | None]:
     f = list(FIGURES)
+
+    def rms(k: int, names, labels: list[str], xlabel: str, title: str) -> Path | None:
+        return figure_rms(results, list(names), labels, xlabel, out / f[k], title)
+
     made = {
         f[0]: figure_emc(results, "const_20", out / f[0], "constant 20 m/s, passive"),
-        f[1]: figure_rms(
-            results,
-            list(CONST),
-            ["5", "10", "15", "20"],
-            "speed [m/s]",
-            out / f[1],
-            "constant speed, class B, passive",
-        ),
+        f[1]: rms(1, CONST, ["5", "10", "15", "20"], "speed [m/s]", "constant speed, class B, passive"),
         f[2]: figure_emc(results, "accel_0_5", out / f[2], "0–5 m/s at 1 m/s², passive"),
-        f[3]: figure_rms(
-            results,
-            list(ACCEL),
-            ["0–5", "5–10", "10–15", "15–20"],
-            "phase [m/s]",
-            out / f[3],
-            "uniform acceleration 1 m/s², passive",
+        f[3]: rms(
+            3, ACCEL, ["0–5", "5–10", "10–15", "15–20"], "phase [m/s]", "uniform acceleration 1 m/s², passive"
         ),
-        f[4]: figure_rms(
-            results,
-            list(DECEL),
-            ["20–15", "15–10", "10–5", "5–0"],
-            "phase [m/s]",
-            out / f[4],
-            "uniform deceleration 1 m/s², passive",
+        f[4]: rms(
+            4, DECEL, ["20–15", "15–10", "10–5", "5–0"], "phase [m/s]", "uniform deceleration 1 m/s², passive"
         ),
         f[5]: None,
         f[6]: figure_emc(

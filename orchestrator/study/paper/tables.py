@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from orchestrator.study.metrics import METRIC_KEYS, percent_change, signal_rms
+from orchestrator.study.metrics import EXTRA, METRIC_KEYS, METRICS, percent_change, signal_rms
 
 __all__ = [
     "PAPER_TABLE_1",
@@ -43,21 +43,18 @@ PAPER_TABLE_2 = {  # constant 20 m/s
     "pitch_rms": (0.0018, 0.0015, 0.0013),
     "re_rms": (0.1785, 0.1750, 0.1695),
 }
+
+
+def _display(m) -> tuple[str, str, float]:
+    return m.label, m.shown, m.scale
+
+
 # metric -> (label, unit shown, factor from SI to it)
-DISPLAY = {
-    "bva_rms": ("Body acceleration", "m/s²", 1.0),
-    "sd_rms": ("Suspension deflection", "cm", 100.0),
-    "tdl_rms": ("Tyre dynamic load", "N", 1.0),
-    "roll_rms": ("Body roll angle", "rad", 1.0),
-    "pitch_rms": ("Body pitch angle", "rad", 1.0),
-    "re_rms": ("Relative eccentricity", "mm", 1000.0),
-}
+DISPLAY = {k: _display(METRICS[k]) for k in METRIC_KEYS}
+UEF_DISPLAY = {"uef_rms": _display(EXTRA["uef_rms"])}
 # the fishhook's lateral metrics (and the RCF's RMS, ours: the paper's Fig. 12 compares RMS)
 DISPLAY_LATERAL = {
-    "yaw_rate_rms": ("Yaw rate", "rad/s", 1.0),
-    "sideslip_rms": ("Sideslip angle", "rad", 1.0),
-    "rcf_rms": ("Rollover critical factor", "–", 1.0),
-    "rcf_max": ("Rollover critical factor, max", "–", 1.0),
+    k: _display(METRICS.get(k) or EXTRA[k]) for k in ("yaw_rate_rms", "sideslip_rms", "rcf_rms", "rcf_max")
 }
 #: the scenarios of the paper's Tables 1 and 2
 TABLE_SCENARIOS_NAMES = ("accel_0_5", "const_20")
@@ -132,7 +129,7 @@ def emc_table(results: dict[str, dict], variants: list[str], scenario: str = "co
     """Each variant's metrics in ``scenario`` with and without EMC and the change EMC makes (%):
     the six metrics, the UEF RMS (front left) and, in the fishhook, the lateral metrics."""
     rows = []
-    display = {**DISPLAY, "uef_rms": ("UEF, front left", "N", 1.0), **DISPLAY_LATERAL}
+    display = {**DISPLAY, **UEF_DISPLAY, **DISPLAY_LATERAL}
     for v in variants:
         on = run_values(results.get(f"{scenario}_{v}_emc_on"))
         off = run_values(results.get(f"{scenario}_{v}_emc_off"))
