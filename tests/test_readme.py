@@ -140,7 +140,7 @@ def test_the_modules_targets_and_folders_it_names_exist():
     makefile = (ROOT / "Makefile").read_text()
     for target in re.findall(r"`make ([\w-]+)`", README):
         assert re.search(rf"^{target}:", makefile, flags=re.M), f"README names `make {target}`"
-    for ln in _lines(_block_starting("fmus/models/")):
+    for ln in _lines(_block_starting("orchestrator/core/")):
         first = ln.split()[0]
         if "/" in first:
             assert (ROOT / first).exists(), first
