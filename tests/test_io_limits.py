@@ -169,7 +169,11 @@ def _kept(out: Path) -> None:
     assert (out / "recording.csv").is_file() and (out / "traces.png").is_file()
 
 
-@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")
+@pytest.mark.skipif(
+    not os.path.exists("/dev/full"),
+    reason="a full stdout needs /dev/full, a Linux device every write to fails with ENOSPC "
+    "(the closed-stdout test below covers a failing stdout on any system)",
+)
 @pytest.mark.parametrize("command", ["run", "scenarios", "scenarios --json"])
 def test_a_full_stdout_is_one_line_on_stderr_and_exit_1(tmp_path, tmpdir_, folder, command):
     out = tmp_path / "out"

@@ -39,16 +39,12 @@ def _modules() -> dict[str, Path]:
 
 def _imports(name: str, path: Path) -> set[str]:
     """Every module ``name`` imports, absolute, ``from x import y`` as both ``x`` and ``x.y``."""
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                up = package.split(".")[: len(package.split(".")) - node.level + 1]
-                base = ".".join(up + ([base] if base else []))
+            base = _base(name, path, node)
             found.add(base)  # the package itself, or the module its names come from
             found.update(f"{base}.{a.name}" for a in node.names)
     return found
@@ -72,6 +68,7 @@ def _module_imports(name: str, path: Path) -> set[str]:
 
 
 def _base(name: str, path: Path, node: ast.ImportFrom) -> str:
+    """The absolute module of ``from ... import``, relative imports resolved."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     base = node.module or ""
     if node.level:

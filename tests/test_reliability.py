@@ -380,7 +380,11 @@ print(counts)
 """
 
 
-@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+@pytest.mark.skipif(
+    not Path("/proc/self/maps").exists(),
+    reason="counts the process's mapped files in /proc/self/maps, which only Linux has "
+    "(the FMUs' binaries are linux64 anyway)",
+)
 def test_shared_extractions_load_each_fmu_binary_once_per_process(tmp_path, fixture_fmus):
     """Without sharing, every run maps its FMUs' binaries anew (pythonfmu's are never unloaded);
     a sweep's workers share one extraction per FMU, so their mappings stop growing."""

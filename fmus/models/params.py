@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+
+from .corners import CORNERS
 
 __all__ = [
     "Bounds",
@@ -202,14 +204,11 @@ def _flat(p: Param, value):
     return bool(value)
 
 
-def fields_from_parameters(
-    params: Mapping[str, Param], values: Mapping[str, object], labels: Sequence[str] = ()
-) -> dict:
+def fields_from_parameters(params: Mapping[str, Param], values: Mapping[str, object]) -> dict:
     """The model's keyword arguments from flat parameter ``values`` (every parameter of the table
     with a field; KeyError naming a missing one): nested dicts for dotted fields, and for indexed
     fields a dict index -> value, which the caller turns into its tuple or array. An index is a
-    number or one of ``labels`` (e.g. vertical.CORNERS for ``k_s[fl,fr]``: this layer is below
-    the models, so they pass their names)."""
+    number or a corner's name (``k_s[fl,fr]``: :data:`~fmus.models.corners.CORNERS`)."""
     out: dict = {}
     for p in params.values():
         if p.field is None:
@@ -223,7 +222,7 @@ def fields_from_parameters(
         if index:
             slots = node.setdefault(leaf, {})
             for key in index.rstrip("]").split(","):
-                slots[labels.index(key) if key in labels else int(key)] = value
+                slots[CORNERS.index(key) if key in CORNERS else int(key)] = value
         else:
             node[leaf] = value
     return out

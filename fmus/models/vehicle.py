@@ -582,7 +582,7 @@ def vehicle_from_parameters(values) -> Vehicle:
     (:func:`scenario_to_parameters`). The FMU and the monolithic reference both build their
     vehicle here. Raises KeyError naming a missing parameter.
     """
-    kw = fields_from_parameters(VEHICLE_FIELDS, values, CORNERS)
+    kw = fields_from_parameters(VEHICLE_FIELDS, values)
     vertical = kw.pop("vertical")
     for name in ("k_s", "c_s"):
         vertical[name] = as_tuple(vertical[name], len(CORNERS))

@@ -32,26 +32,32 @@ def _signals(args) -> list[str] | None:
     return signals
 
 
-def run_spec(args, **fixed):
+# ScenarioRun field -> the argument that gives it, for the commands that have it
+_SPEC_ARGS = {
+    "ssp": "ssp",
+    "variant": "variant",
+    "scenario": "scenario",
+    "overrides": "set",
+    "stop_time": "stop_time",
+    "step_size": "step",
+    "algorithm": "algorithm",
+    "coupling": "coupling",
+    "interval": "interval",
+}
+
+
+def run_spec(args):
     """The :class:`~orchestrator.study.scenario_run.ScenarioRun` of a command's arguments (the
-    options it has; ``fixed`` for what the command decides itself): built here once, checked
-    where it is made."""
+    options it has; the others keep the spec's defaults): built here once, checked where it is
+    made."""
     from orchestrator.study.scenario_run import ScenarioRun
 
-    given = {
-        "ssp": args.ssp,
-        "variant": getattr(args, "variant", None),
-        "scenario": getattr(args, "scenario", None),
-        "overrides": tuple(getattr(args, "set", ())),
-        "stop_time": getattr(args, "stop_time", None),
-        "step_size": getattr(args, "step", None),
-        "algorithm": getattr(args, "algorithm", "gauss-seidel"),
-        "emc": not getattr(args, "no_emc", False),
-        "coupling": getattr(args, "coupling", "jacobian"),
-        "signals": _signals(args),
-        "interval": getattr(args, "interval", None),
-    }
-    return ScenarioRun(**(given | fixed))
+    given = {field: getattr(args, name) for field, name in _SPEC_ARGS.items() if hasattr(args, name)}
+    if hasattr(args, "no_emc"):
+        given["emc"] = not args.no_emc
+    if hasattr(args, "record"):
+        given["signals"] = _signals(args)
+    return ScenarioRun(**given)
 
 
 def cmd_run(args) -> int:

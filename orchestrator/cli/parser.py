@@ -31,9 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     jsons: list[tuple[argparse.ArgumentParser, str]] = []
 
-    def command(*args, func, json_help: str = "print one JSON object on stdout", **does):
+    def command(name, *, func, help, description, json_help="print one JSON object on stdout", **does):
         """A command's parser: what it runs and does (``set_defaults``), ``--json`` last."""
-        cmd = sub.add_parser(*args, **{k: does.pop(k) for k in ("help", "description") if k in does})
+        cmd = sub.add_parser(name, help=help, description=description)
         cmd.set_defaults(func=func, **does)
         jsons.append((cmd, json_help))
         return cmd

@@ -54,7 +54,7 @@ class RunSpec:
         algorithm: a name of :data:`orchestrator.core.algorithm.ALGORITHMS`.
         signals: ``instance.variable`` names to record (default :meth:`default_signals`).
         interval: recording interval in s (default the macro step).
-        multiples: component -> step multiple.
+        multiples: component -> step multiple (kept as sorted ``(component, multiple)`` pairs).
         batched: ``False`` uses per-variable get/set (benchmark only).
     """
 
@@ -67,7 +67,7 @@ class RunSpec:
     algorithm: str = "gauss-seidel"
     signals: tuple[str, ...] | None = None
     interval: float | None = None
-    multiples: Mapping[str, int] | None = None
+    multiples: Mapping[str, int] | tuple[tuple[str, int], ...] | None = None
     batched: bool = True
 
     scenario_component: ClassVar[str | None] = None  # the component a scenario's parameters set
@@ -101,17 +101,18 @@ class RunSpec:
             if isinstance(self.signals, str) or not all(isinstance(s, str) for s in self.signals):
                 raise UserError(f"signals: expected a list of 'instance.variable', got {self.signals!r}")
             put("signals", tuple(self.signals))
-        if self.multiples is not None:
-            put("multiples", dict(self.multiples))
+        if self.multiples is not None:  # pairs, so that the spec stays hashable and immutable
+            put("multiples", tuple(sorted(dict(self.multiples).items())))
         if not isinstance(self.batched, bool):
             raise UserError(f"batched: expected true or false, got {self.batched!r}")
-
-    def __hash__(self):  # multiples is a dict: hash what identifies the run
-        return hash(tuple((f.name, repr(getattr(self, f.name))) for f in dataclasses.fields(self)))
 
     def replace(self, **changes) -> RunSpec:
         """A copy with ``changes`` (checked again); an unknown field is a :class:`TypeError`."""
         return dataclasses.replace(self, **changes)
+
+    def resolved(self) -> RunSpec:
+        """This spec with its SSP named (:meth:`default_ssp` when ``ssp`` is ``None``)."""
+        return self if self.ssp is not None else self.replace(ssp=self.default_ssp())
 
     # -- what a study adds (these do nothing here) ---------------------------------------------
     def default_ssp(self) -> str | Path:
@@ -178,15 +179,14 @@ def prepared(spec: RunSpec):
     """Read the SSP and set up an :class:`Execution` for ``spec``: bindings, scenario,
     overrides and :meth:`RunSpec.configure` applied, the stop time resolved and checked. Yields
     a :class:`Prepared`; everything is closed on exit."""
-    ssp = spec.default_ssp() if spec.ssp is None else spec.ssp
-    archive, variant = open_ssp(ssp, spec.variant)
+    archive, variant = open_ssp(spec.resolved().ssp, spec.variant)
     with archive:
         system = read_system(archive, variant)
         with Execution(
             system,
             algorithm=spec.algorithm,
             step_size=spec.step_size,
-            multiples=spec.multiples,
+            multiples=dict(spec.multiples) if spec.multiples is not None else None,
             batched=spec.batched,
         ) as ex:
             comp = spec.scenario_component
@@ -284,8 +284,7 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
         RunInterrupted: Ctrl-C or SIGTERM (a ``KeyboardInterrupt``); its ``result`` holds what
             was recorded.
     """
-    if spec.ssp is None:
-        spec = spec.replace(ssp=spec.default_ssp())
+    spec = spec.resolved()
     with prepared(spec) as prep:
         ex, scen, stop_time = prep.execution, prep.scenario, prep.stop_time
         observer = Observer(

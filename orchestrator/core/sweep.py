@@ -356,7 +356,7 @@ def row(point: dict, result: dict | None) -> dict:
     empty: the SSD's default), ``status``, the metrics and, for a point that did not succeed,
     ``error``. ``None``: not finished (status ``pending``)."""
     res = result or {"status": "pending", "metrics": {}}
-    axes = {k: ("" if k == "scenario" and v is None else v) for k, v in point.items() if k != "values"}
+    axes = {k: "" if v is None else v for k, v in point.items() if k != "values"}
     out = {**point["values"], **axes, "status": res["status"]}
     out.update({k: v for k, v in res.get("metrics", {}).items() if k != "corners"})
     if res.get("window"):

@@ -161,7 +161,7 @@ def run(
     if isolated:
         from orchestrator.core.isolation import run_isolated
 
-        return run_isolated(spec.replace(ssp=spec.default_ssp()) if spec.ssp is None else spec, progress)
+        return run_isolated(spec.resolved(), progress)
     return simulation.simulate(spec, progress=progress)
 
 
