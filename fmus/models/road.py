@@ -356,9 +356,9 @@ def corner_road(table, inv_h, last, s_front, wheelbase, z, dz):
 
 
 # -- FMU-friendly flat parameters -------------------------------------------------------------
-def _param(name: str, field: str, kind: str, unit: str | None, text: str) -> Param:
+def _param(name: str, field: str, kind: str, unit: str | None, text: str, bounds=None) -> Param:
     rule = _ROAD_RULES.get(field)
-    return Param(name, field, kind, unit, text, None, rule.bounds if rule else None)
+    return Param(name, field, kind, unit, text, None, bounds or (rule.bounds if rule else None))
 
 
 # name, RoadSpec field, FMI type, unit, description; defaults below (road_to_parameters(RoadSpec()))
@@ -376,6 +376,7 @@ _ROAD_FIELDS = table(
         "Real",
         "m3",
         "ISO 8608 displacement PSD Gd(n0); -1 takes the class value, 0 a flat road",
+        Bounds(-1.0),  # the -1 that stands for None (the class's value), then Gd(n0) >= 0
     ),
     _param("road_n0", "n0", "Real", "1/m", "Reference spatial frequency n0 of the PSD (cycles/m)"),
     _param("road_waviness", "waviness", "Real", "1", "Waviness w of the PSD Gd(n0)*(n/n0)^-w"),

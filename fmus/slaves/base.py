@@ -53,6 +53,23 @@ _STRUCTURE = frozenset(
 )  # fmt: skip
 
 
+def parameter_limits(p: Param) -> tuple[float | None, float | None]:
+    """The FMI ``min``/``max`` of a table's parameter: its range's ends (FMI's are inclusive, so an
+    open end is declared as the end itself, and the model refuses the end), or the values of its
+    choices; none for a Boolean."""
+    if p.kind == "Boolean":
+        return None, None
+    if p.range is not None:
+        lo, hi = p.range.lo, p.range.hi
+        if p.kind == "Integer":  # the integers the range holds
+            lo = None if lo is None else math.floor(lo) + 1 if p.range.lo_open else math.ceil(lo)
+            hi = None if hi is None else math.ceil(hi) - 1 if p.range.hi_open else math.floor(hi)
+        return lo, hi
+    if p.choices:
+        return 0, len(p.choices) - 1
+    return None, None
+
+
 class IwmSlave(Fmi2Slave):
     """Base slave. Subclasses declare variables in ``__init__`` and implement ``build_model``
     (the model from the parameters), ``update_outputs`` (feedthrough; from
@@ -238,7 +255,17 @@ class IwmSlave(Fmi2Slave):
     def declare_parameters(self, params: Mapping[str, Param]) -> None:
         """Declare the FMI parameters of a model's table (:mod:`fmus.models.params`), in its order."""
         for p in params.values():
-            self.declare(p.name, "parameter", p.unit, p.description, start=p.default, kind=p.kind)
+            lo, hi = parameter_limits(p)
+            self.declare(
+                p.name,
+                "parameter",
+                p.unit,
+                p.description,
+                start=p.default,
+                kind=p.kind,
+                minimum=lo,
+                maximum=hi,
+            )
 
     def parameter_values(self, params: Mapping[str, Param]) -> dict:
         """The current values of a table's parameters, by name (what ``*_from_parameters`` takes)."""

@@ -93,9 +93,9 @@ def model_description(slave) -> Element:
         if v.unit is not None:
             tattrs["unit"] = v.unit
         if v.minimum is not None:
-            tattrs["min"] = repr(float(v.minimum))
+            tattrs["min"] = _format(v.kind, v.minimum)
         if v.maximum is not None:
-            tattrs["max"] = repr(float(v.maximum))
+            tattrs["max"] = _format(v.kind, v.maximum)
         if initial in ("exact", "approx") or v.causality == "input":
             tattrs["start"] = _format(v.kind, v.start)
         SubElement(sv, v.kind, tattrs)
