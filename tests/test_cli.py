@@ -170,7 +170,12 @@ def test_compare_runs_every_variant_and_reports_failures(capsys, ssp):
         ("SystemStructure", "ok"),
         ("Failing", "failed"),
     ]
-    assert report["baseline"] == {"variant": "SystemStructure", "emc": True}
+    # neither has a controller: both are "passive", told apart by their variants
+    assert report["baseline"] == {
+        "variant": "SystemStructure",
+        "label": "passive (SystemStructure)",
+        "emc": True,
+    }
     assert "Failing EMC on failed" in err
 
 

@@ -312,7 +312,16 @@ def test_a_full_disk_while_writing_a_run_leaves_no_partial_file_and_no_ok_metric
     (out / "metrics.json").write_text('{"status": "ok"}')  # a previous run's
     df = pd.DataFrame({"g.y": [0.0, 1.0, 2.0]}, index=pd.Index([0.0, 0.1, 0.2], name="time"))
     df.attrs["units"] = {"g.y": "m", "time": "s"}
-    result = SimpleNamespace(recording=df, variant="SystemStructure", scenario=None)
+    result = SimpleNamespace(
+        recording=df,
+        variant="SystemStructure",
+        scenario=None,
+        window=None,
+        provenance={},
+        emc=True,
+        overrides=(),
+        coupling="jacobian",
+    )
 
     def half(_self, where, *args):  # part of the file is on the disk when it fills up
         Path(where).write_bytes(b"time,g.y\n0.0,")

@@ -73,13 +73,48 @@ def _python(workdir: Path, code: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
+def test_the_quick_start_runs_as_written_and_prints_what_it_says(workdir):
+    lines = _lines(_block_starting("make ssp"))
+    assert lines[0] == "make ssp" and len(lines) == 3  # make ssp: done by this suite's set-up
+    (workdir / ".venv").symlink_to(Path(sys.executable).parents[1])
+    proc = _shell(workdir, "\n".join(lines[1:]))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    text = README[README.index("## Quick start") : README.index("## Two commands")]
+    assert "DMPC (SystemStructure) / const_20 / EMC on: ok, 10000 steps of 0.001 s" in proc.stdout
+    assert "metrics over 1-10 s" in text and "  metrics over 1-10 s" in proc.stdout
+    first = json.loads((workdir / "results/first/metrics.json").read_text())
+    stated = float(re.search(r"`bva_rms`, ([0-9.]+) m/s²", text).group(1))
+    assert abs(first["metrics"]["bva_rms"] - stated) <= 0.6e-4  # the README gives 4 decimals
+    printed = float(re.search(r"^  bva_rms +([0-9.]+) m/s2$", proc.stdout, re.M).group(1))
+    assert abs(printed - stated) <= 0.6e-4  # and it is what is printed
+    assert first["provenance"]["controller"] == "DMPC" and first["provenance"]["command"]
+    for name in ("traces.png", "recording.parquet", "recording.csv", "recording.units.json"):
+        assert name in text and (workdir / "results/first" / name).is_file(), name
+    report = json.loads((workdir / "results/compare/compare.json").read_text())
+    dmpc = next(r for r in report["runs"] if r["label"] == "DMPC")["change_pct"]
+    bva, roll = (
+        float(x.replace("−", "-"))
+        for x in re.search(r"DMPC: (\S+) % body acceleration, (\S+) % roll", text).groups()
+    )
+    assert abs(dmpc["bva_rms"] - bva) <= 0.06 and abs(dmpc["roll_rms"] - roll) <= 0.06
+    for name in ("compare.json", "compare_traces.png", "compare_metrics.png"):
+        assert name in text and (workdir / "results/compare" / name).is_file(), name
+
+
 def test_the_fmpy_snippet_runs_and_gives_the_uef(workdir):
     code = _block_starting("import numpy as np", "python")
-    proc = _python(workdir, code + "\nprint(float(r['force'][-1]), float(r['stiffness'][0]))")
+    proc = _python(workdir, code + "\nprint(float(r['stiffness'][0]))")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    force_end, k0 = map(float, proc.stdout.split()[-2:])
+    force_0, force_end, k0 = map(float, proc.stdout.split()[-3:])
     # 0.5 mm at the end of the ramp: the order of the UEF at its ≈2.3 MN/m stiffness
-    assert 0.8e3 < force_end < 1.6e3 and 1.5e6 < k0 < 3.5e6
+    assert 1.5e6 < k0 < 3.5e6
+    stated = re.search(r"# N: ([0-9.]+) at e = 0, ([0-9.]+) at e = 0.5 mm", code).groups()
+    assert abs(force_0 - float(stated[0])) <= 0.006 and abs(force_end - float(stated[1])) <= 0.6
+    # the four warnings the README explains, for the inputs the snippet does not give
+    warned = re.findall(r'missing input for variable "(\w+)"', proc.stdout + proc.stderr)
+    assert sorted(warned) == ["i_a", "i_b", "i_c", "theta_e"]
+    assert all(f"`{n}`" in README or f'"{n}"' in README for n in warned)
 
 
 @pytest.mark.slow

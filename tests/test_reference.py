@@ -84,7 +84,10 @@ def test_study_numbers_come_from_the_runs(study):
         for key in METRIC_KEYS:
             assert r["rel_err"][key] == pytest.approx((r["metrics"][key] - ref[key]) / ref[key], rel=1e-12)
         assert math.isclose(r["max_abs_rel_err"], max(abs(r["rel_err"][k]) for k in METRIC_KEYS))
+        worst = r["max_abs_rel_err_metric"]  # the metric the console's line names
+        assert abs(r["rel_err"][worst]) == r["max_abs_rel_err"]
     assert study["runs"][0]["metrics"] != study["runs"][1]["metrics"]
+    assert study["controller"] == "DMPC" and study["provenance"]["spec"]["scenario"] == "const_20"
 
 
 def test_zoh_coupling_is_what_a_tool_ignoring_k_uef_gets(archive):

@@ -45,10 +45,11 @@ def test_every_source_validates_against_the_ssp_schemas():
 
 def test_paper_scenarios_are_parameter_sets_of_the_vehicle(archive):
     from fmus.models.scenario import PAPER_SCENARIOS, scenario_from_parameters
+    from orchestrator.core.ssp.parameter_sets import natural_key
 
     with SspArchive(archive) as a:
         names = list_scenarios(a)
-        assert names == sorted(PAPER_SCENARIOS)
+        assert names == sorted(PAPER_SCENARIOS, key=natural_key)  # const_5 before const_10
         from orchestrator.core.ssp.parameter_sets import scenario_binding
 
         for name in names:

@@ -290,11 +290,17 @@ def test_the_readme_export_commands_and_tool_calls_run_as_written(ssp, tmp_path)
     assert code.count("1.0") == 2 and code.count("ex.step(1000)") == 1
     code = (
         code.replace("1.0", "0.05").replace("ex.step(1000)", "ex.step(50)")
-    ) + "\nprint('az', az, r['vehicle.az'][-1])"
+    ) + "\nprint('az', az_libcosim, az_ecos, az_fmpy)"
     proc = _python(tmp_path, code)
     assert proc.returncode == 0, proc.stderr[-2000:]
     az = [float(x) for x in proc.stdout.split("az ")[-1].split()]
-    assert len(az) == 2 and np.isfinite(az).all()
+    # each tool's reading of the same output after 50 steps: a value of the car's, not a default
+    assert len(az) == 3 and np.isfinite(az).all() and all(0 < abs(a) < 20 for a in az), az
+    # libcosim's is iwm-cosim's under the same (Jacobi) master, at the same instant
+    from orchestrator import run
+
+    mine = run(tmp_path / "pid_accel.ssp", stop_time=0.05, algorithm="jacobi", signals=["vehicle.az"])
+    assert az[0] == pytest.approx(float(mine.recording["vehicle.az"].iloc[-1]), rel=1e-9, abs=1e-12)
 
 
 # -- what the tools do with an FMU's values and failures: two Probe fixtures, src.y -> dst.u ----

@@ -60,13 +60,37 @@ def run_spec(args):
     return ScenarioRun(**given)
 
 
+def rerun_command(record: dict) -> str:
+    """The ``iwm-cosim run`` command line that repeats the run a result's provenance (``record``)
+    describes: its SSP by absolute path, every option the run used spelled out."""
+    import shlex
+
+    spec = record["spec"]
+    words = [PROG, "run", spec["ssp"], "--variant", spec["variant"]]
+    if spec.get("scenario"):
+        words += ["--scenario", spec["scenario"]]
+    for text in spec.get("overrides") or ():
+        words += ["--set", text]
+    words += ["--stop-time", repr(spec["stop_time"]), "--step", repr(spec["step_size"])]
+    words += ["--algorithm", spec["algorithm"]]
+    if spec.get("emc") is False:
+        words.append("--no-emc")
+    if spec.get("coupling", "jacobian") != "jacobian":
+        words += ["--coupling", spec["coupling"]]
+    if spec.get("signals"):
+        words += ["--record", ",".join(spec["signals"])]
+    if spec.get("interval") is not None:
+        words += ["--interval", repr(spec["interval"])]
+    return shlex.join(words)
+
+
 def cmd_run(args) -> int:
     from orchestrator.core.errors import RunInterrupted
     from orchestrator.core.files import out_dir
     from orchestrator.core.jsonio import save_json
     from orchestrator.core.progress import Progress
     from orchestrator.core.simulation import simulate
-    from orchestrator.study.console import metric_lines, window_line
+    from orchestrator.study.console import metric_lines, run_lines, window_line
     from orchestrator.study.outputs import write_run
 
     spec = run_spec(args)
@@ -80,6 +104,8 @@ def cmd_run(args) -> int:
     finally:
         progress.close()
     summary = result.summary()
+    if summary.get("provenance"):
+        summary["provenance"]["command"] = rerun_command(summary["provenance"])
     code = {"ok": 0, "interrupted": 130}.get(result.status, 1)
     if out:
         progress.phase(f"writing the results to {out}")
@@ -94,12 +120,11 @@ def cmd_run(args) -> int:
     if args.json:
         emit(summary)
     else:
-        print(
-            f"{result.variant} / {result.scenario or '(no scenario)'} / EMC {'on' if result.emc else 'off'}: "
-            f"{result.status}, {result.steps} steps of {result.step_size:g} s in {result.wall_s:.2f} s"
-        )
+        print("\n".join(run_lines(result)))
         print(window_line(result))
         print("\n".join(metric_lines(result.metrics)))
+    if out:
+        print(f"wrote {out}/ (metrics.json, recording.parquet, recording.csv, traces.png)", file=sys.stderr)
     if result.window_note:
         say("run")(result.window_note)
     if code == 130:
@@ -112,11 +137,15 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    from orchestrator.core.files import out_dir
     from orchestrator.core.progress import Progress
     from orchestrator.study.compare import compare
     from orchestrator.study.console import compare_lines
+    from orchestrator.study.outputs import write_compare
 
     variants = [v.strip() for v in args.variants.split(",") if v.strip()] if args.variants else None
+    out = out_dir(args.out) if args.out else None
+    recordings = {}
     with contextlib.redirect_stdout(sys.stderr):
         report = compare(
             args.ssp,
@@ -129,11 +158,15 @@ def cmd_compare(args) -> int:
             stop_time=args.stop_time,
             step_size=args.step,
             algorithm=args.algorithm,
+            recordings=recordings,
         )
+    written = write_compare(out, report, recordings, overrides=args.set) if out else []
     if args.json:
         emit(report)
     else:
         print("\n".join(compare_lines(report)))
+    if out:
+        print(f"wrote {out}/ ({', '.join(written)})", file=sys.stderr)
     failed = [r for r in report["runs"] if r["status"] != "ok"]
     for r in failed:
         print(
@@ -232,7 +265,7 @@ def cmd_sweep(args) -> int:
 
     from orchestrator.core.files import out_dir
     from orchestrator.core.jsonio import save_json
-    from orchestrator.core.sweep import count_runs, local_workers, read_spec, sweep
+    from orchestrator.core.sweep import count_runs, local_workers, read_spec, sweep, sweep_provenance
     from orchestrator.study.metrics import METRIC_UNITS
     from orchestrator.study.scenario_run import ScenarioRun
 
@@ -243,6 +276,7 @@ def cmd_sweep(args) -> int:
         if note:
             print(f"{PROG} sweep: note: {note}", file=sys.stderr, flush=True)
     out = out_dir(args.out) if args.out else None
+    record = sweep_provenance(spec)
 
     def progress(done, total, point):
         print(f"sweep: {done}/{total} {point['values']} emc={point['emc']}", file=sys.stderr, flush=True)
@@ -263,20 +297,35 @@ def cmd_sweep(args) -> int:
         where = f"; the finished points are in {out / 'sweep.csv'}" if out else ""
         if out and (out / "sweep.csv").exists():  # not before the first point was set off
             rows = pd.read_csv(out / "sweep.csv").to_dict("records")
-            save_json(out / "sweep.json", {"spec": spec.path, "points": rows, "status": "interrupted"})
+            save_json(
+                out / "sweep.json",
+                {"spec": spec.path, "provenance": record, "points": rows, "status": "interrupted"},
+            )
         print(f"{PROG} sweep: interrupted{where}", file=sys.stderr)
         if args.json:
-            emit({"spec": spec.path, "points": rows or [], "status": "interrupted"})
+            emit({"spec": spec.path, "provenance": record, "points": rows or [], "status": "interrupted"})
         return 130
     failed = [r for r in rows if r["status"] != "ok"]
     report = {
         "spec": spec.path,
+        "provenance": record,
         "points": rows,
-        "units": {k: METRIC_UNITS[k] for k in (rows[0] if rows else {}) if k in METRIC_UNITS},
+        "units": dict(METRIC_UNITS),
         "status": "ok" if not failed else "failed",
     }
     if out:
+        written = ["sweep.csv", "sweep.json"]
+        try:
+            (out / "sweep.png").unlink(missing_ok=True)
+            if any(r["status"] == "ok" for r in rows):
+                from orchestrator.study.plots import plot_sweep
+
+                plot_sweep(rows, list(spec.grid), METRIC_UNITS, out / "sweep.png", design=spec.design)
+                written.append("sweep.png")
+        except OSError as exc:
+            raise UserError(f"--out {out}: cannot write results: {exc}") from None
         save_json(out / "sweep.json", report)
+        print(f"wrote {out}/ ({', '.join(written)})", file=sys.stderr)
     if args.json:
         emit(report)
     else:
@@ -363,4 +412,95 @@ def cmd_uef(args) -> int:
     if args.json:
         emit({"status": "ok", "units": table.attrs.get("units", {}), "rows": table.to_dict("records")})
     print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+PARAMS_WIDTH = 100  # columns of `params`' text output (a description is cut to fit)
+
+
+def _names_an_ssp(text: str) -> bool:
+    """``params``' rule for its one positional argument: a path (an existing file or folder, a
+    name ending in .ssp or .ssd, or holding a path separator) is the SSP, else the component."""
+    import os
+    from pathlib import Path
+
+    return "/" in text or os.sep in text or text.lower().endswith((".ssp", ".ssd")) or Path(text).exists()
+
+
+def _shown(value, unit: str = "") -> str:
+    """A parameter's value as text, with its unit (a dimensionless ``1`` left out)."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, float):
+        text = f"{value:.10g}"
+    else:
+        text = "-" if value is None else str(value)
+    return f"{text} {unit}" if unit and unit != "1" else text
+
+
+def _source_shown(source: str) -> str:
+    """Where a value comes from, short: ``--set``, a file's name (``X.ssd (inline)`` for the
+    parameters an SSD gives inline), ``FMU default``."""
+    if source.startswith("--set "):
+        return "--set"
+    file, inline, _ = source.partition(" (inline parameters of ")
+    return file.rsplit("/", 1)[-1] + (" (inline)" if inline else "")
+
+
+def _param_line(head: str, row: dict) -> str:
+    """``head`` (name, value, source), then the default if the value differs, the declared range
+    and the description, cut with an ellipsis at :data:`PARAMS_WIDTH` columns."""
+    tail = []
+    if row["default"] != row["value"]:
+        tail.append(f"(default {_shown(row['default'], row['unit'])})")
+    if row["min"] is not None and row["max"] is not None:
+        tail.append(f"[{_shown(row['min'])}, {_shown(row['max'])}]")
+    elif row["min"] is not None:
+        tail.append(f"≥ {_shown(row['min'])}")
+    elif row["max"] is not None:
+        tail.append(f"≤ {_shown(row['max'])}")
+    text = " ".join(tail + [row["description"]]).strip()
+    room = max(PARAMS_WIDTH - len(head) - 2, 12)
+    if len(text) > room:
+        text = text[: room - 1].rstrip() + "…"
+    return f"{head}  {text}".rstrip()
+
+
+def _param_lines(report: dict) -> list[str]:
+    rows = report["parameters"]
+    comps = report["components"]
+    lines = [
+        f"{report['variant']} / {report['scenario'] or '(no scenario)'}: {len(rows)} parameters of "
+        f"{len(comps)} component{'s' if len(comps) != 1 else ''}",
+        "(value, where it comes from, the FMU's declared range: FMI's min and max include their ends,",
+        " which a model may still refuse, e.g. a control period of 0)",
+    ]
+    for comp in comps:
+        lines += ["", f"{comp['component']} ({comp['fmu'].rsplit('/', 1)[-1]})"]
+        cells = [
+            (r, r["name"], _shown(r["value"], r["unit"]), _source_shown(r["source"]))
+            for r in rows
+            if r["component"] == comp["component"]
+        ]
+        if not cells:
+            lines.append("  (no parameters)")
+        caps = ((1, 24), (2, 18), (3, 20))  # a longer cell pushes its line on, nothing is cut
+        widths = [min(max((len(cell[i]) for cell in cells), default=0), cap) for i, cap in caps]
+        for row, name, value, source in cells:
+            head = f"  {name:<{widths[0]}}  {value:<{widths[1]}}  {source:<{widths[2]}}"
+            lines.append(_param_line(head, row))
+    return lines
+
+
+def cmd_params(args) -> int:
+    from orchestrator.core.parameters import parameter_report
+
+    if args.component is None and args.ssp is not None and not _names_an_ssp(args.ssp):
+        args.component, args.ssp = args.ssp, None  # one argument, not a path: the component
+    with contextlib.redirect_stdout(sys.stderr):
+        report = parameter_report(run_spec(args), args.component)
+    if args.json:
+        emit(report | {"status": "ok"})
+    else:
+        print("\n".join(_param_lines(report)))
     return 0

@@ -18,6 +18,19 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise UserError(f"{self.prog}: {message}")
 
+    # a command whose two optional positionals may stand either side of its options (argparse
+    # alone takes `SSP --variant X COMPONENT`'s COMPONENT for an unrecognized argument)
+    intermixed = False
+
+    def parse_known_args(self, args=None, namespace=None):
+        if not self.intermixed:
+            return super().parse_known_args(args, namespace)
+        self.intermixed = False  # parse_known_intermixed_args calls parse_known_args itself
+        try:
+            return self.parse_known_intermixed_args(args, namespace)
+        finally:
+            self.intermixed = True
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
@@ -73,7 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
     def case_args(p, scenario_default: str | None = None, overrides: bool = True):
         """--variant, --scenario and (unless sim_args adds it) --set: which case of the SSP."""
         p.add_argument(
-            "--variant", default=None, metavar="NAME", help="SSD variant NAME.ssd (default SystemStructure)"
+            "--variant",
+            default=None,
+            metavar="NAME",
+            help="SSD variant NAME.ssd or the name its SSD gives itself (default SystemStructure, "
+            "whose own name is Dmpc)",
         )
         if scenario_default is None:
             p.add_argument(
@@ -132,11 +149,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ssp_arg(p)
     p.add_argument("--scenario", required=True, metavar="NAME")
-    p.add_argument("--variants", metavar="A,B,...", help="variants to compare (default: all in the SSP)")
+    p.add_argument(
+        "--variants",
+        metavar="A,B,...",
+        help="variants to compare (default: all in the SSP; Dmpc names SystemStructure)",
+    )
     p.add_argument(
         "--emc", choices=("both", "on", "off"), default="on", help="EMC on, off or both (default on)"
     )
     sim_args(p)
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        help="write compare.json, compare_traces.png (the runs' traces) and compare_metrics.png "
+        "(a bar chart of the metrics' change) here",
+    )
 
     p = command(
         "export",
@@ -172,6 +199,24 @@ def build_parser() -> argparse.ArgumentParser:
         description="List the scenarios of an SSP.",
     )
     ssp_arg(p)
+
+    p = command(
+        "params",
+        func=c.cmd_params,
+        help="list the parameters: value, unit, default, range, source",
+        description="List every parameter of every component of an SSP variant (or of COMPONENT): "
+        "the value a run would use and its unit, the FMU's default where it differs, the declared "
+        "range, where the value comes from (the parameter file the SSD binds, the scenario, --set, "
+        "or the FMU's default) and the description. Given one argument, a path (an existing file or "
+        "folder, or a name ending in .ssp or .ssd or holding a /) is the SSP and anything else the "
+        "COMPONENT; give both to name a component like a file.",
+    )
+    ssp_arg(p)
+    p.add_argument(
+        "component", nargs="?", default=None, metavar="COMPONENT", help="one component (default: all)"
+    )
+    case_args(p)
+    p.intermixed = True
 
     p = command(
         "container",

@@ -222,6 +222,32 @@ class Archive:
             raise SspError(f"{label}: {what} {uri!r} not found in {self.name}")
         return norm
 
+    def sha256(self) -> str:
+        """The content hash (hex) a result records of what it ran: of the zip file's bytes, or,
+        for a folder, of the name, length and bytes of each file an SSP holds (the root's
+        ``.ssd`` files and everything under ``resources/``) in name order, so that a copy of the
+        folder hashes the same and results written beside them do not count. A zip of the
+        folder hashes otherwise: the two are different artefacts."""
+        import hashlib
+
+        def stream(path: Path) -> None:
+            with open(path, "rb") as f:
+                for chunk in iter(lambda: f.read(1 << 20), b""):
+                    h.update(chunk)
+
+        h = hashlib.sha256()
+        if self._zip is not None:
+            stream(self.path)
+            return h.hexdigest()
+        for name in self.names():
+            if not (("/" not in name and name.lower().endswith(".ssd")) or name.startswith("resources/")):
+                continue
+            path = self._folder_file(name)
+            regular_file(path, self.label(name), self.limits.max_member_bytes, error=SspError)
+            h.update(f"{name}\0{path.stat().st_size}\0".encode())
+            stream(path)
+        return h.hexdigest()
+
     def close(self) -> None:
         if self._zip is not None:
             self._zip.close()

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
-__all__ = ["UserError", "SspError", "SimulationError", "RunInterrupted", "one_line"]
+__all__ = ["UserError", "SspError", "SimulationError", "RunInterrupted", "one_line", "did_you_mean"]
 
 
 def one_line(text: object) -> str:
     """``text`` on one line, all of it: its non-empty lines joined by "; " (fmpy, for one, puts
     the reasons on the lines after a colon)."""
     return "; ".join(ln.strip() for ln in str(text).splitlines() if ln.strip()).replace(":; ", ": ")
+
+
+def did_you_mean(name: str, choices, n: int = 3) -> str:
+    """``'; did you mean a, b?'``: the (up to ``n``) ``choices`` closest to a mistyped ``name``
+    (:func:`difflib.get_close_matches`), to end an error message with; ``''`` if none is close."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(choices), n=n)
+    return f"; did you mean {', '.join(close)}?" if close else ""
 
 
 class UserError(Exception):

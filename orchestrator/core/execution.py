@@ -25,7 +25,7 @@ import numpy as np
 
 from orchestrator.core import algorithm as algo
 from orchestrator.core import interrupts
-from orchestrator.core.errors import SimulationError, UserError
+from orchestrator.core.errors import SimulationError, UserError, did_you_mean
 from orchestrator.core.slave import RealBuffer, Slave
 from orchestrator.core.ssp.read import Parameter, ParameterBinding, System
 from orchestrator.core.structure import SystemStructure
@@ -199,12 +199,16 @@ class Execution:
         """The fmpy ModelVariable ``component.name`` (errors name ``origin``)."""
         where = f"{origin}: " if origin else ""
         if component not in self.fmus:
-            raise UserError(f"{where}no component {component!r} (components: {', '.join(self.fmus)})")
-        var = self.fmus[component].variables.get(name)
+            raise UserError(
+                f"{where}no component {component!r} (components: {', '.join(self.fmus)})"
+                f"{did_you_mean(component, self.fmus)}"
+            )
+        variables = self.fmus[component].variables
+        var = variables.get(name)
         if var is None:
             raise UserError(
                 f"{where}unknown parameter {component}.{name}: "
-                f"{self.fmus[component].model_name} has no variable {name!r}"
+                f"{self.fmus[component].model_name} has no variable {name!r}{did_you_mean(name, variables)}"
             )
         return var
 
@@ -260,6 +264,11 @@ class Execution:
         """The values the bindings, the scenario and overrides give ``component``'s variables (its
         FMU's own start values left out), in the order they were first set."""
         return {name: pv.value for (comp, name), pv in self._values.items() if comp == component}
+
+    def bound(self, component: str) -> dict[str, ParameterValue]:
+        """What :meth:`bound_values` gives, each with where its value came from: variable name ->
+        :class:`ParameterValue` (``origin``: the SSV or SSD, the scenario's SSV, ``--set ...``)."""
+        return {name: pv for (comp, name), pv in self._values.items() if comp == component}
 
     def inputs(self, component: str) -> list[str]:
         return [v.name for v in self.fmus[component].md.modelVariables if v.causality == "input"]

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import utf8_path
+from orchestrator.core.provenance import portable, provenance
 from orchestrator.core.simulation import RunSpec, prepared
 from orchestrator.core.ssp.write import Binding, Comp, Conn, ssd_xml, ssv_xml
 
@@ -69,6 +70,9 @@ def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None
         system, ex = prep.system, prep.execution
         members: dict[str, bytes] = {}
         comps, fmpy_params = [], []
+        source = (
+            f"{Path(str(system.archive.path)).name}!{prep.variant}.ssd"  # no local path: same bytes anywhere
+        )
         for comp in system.components:
             params = _parameters(ex, comp.name)
             bindings = []
@@ -78,7 +82,7 @@ def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None
                     PARAMETER_SET,
                     params,
                     description=f"{comp.name} ({ex.fmus[comp.name].model_name}): its bindings in "
-                    f"{system.label}, the scenario and the overrides",
+                    f"{source}, the scenario and the overrides",
                     units={u: system.units[u] for u in {p[3] for p in params if p[3]} if u in system.units},
                 )
                 bindings.append(Binding(source=member))
@@ -123,7 +127,7 @@ def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None
             + [f"--set {o}" for o in spec.overrides]
         )
         members[f"{EXPORT_VARIANT}.ssd"] = ssd_xml(
-            EXPORT_VARIANT,
+            system.name or prep.variant,  # its own name: the source variant's (either selects it)
             comps,
             conns,
             system_name=system.name,
@@ -134,6 +138,7 @@ def export(spec: RunSpec, out: str | Path, *, note: Callable[[str], None] | None
             step_size=ex.step_size,
             generation_tool=TOOL,
             order=system.order,
+            provenance=portable(provenance(spec.resolved(), prep, step_size=ex.step_size)),
         )
         summary = {
             "out": str(out),

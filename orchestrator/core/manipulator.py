@@ -25,12 +25,13 @@ class SetValues:
     """Parameter overrides from ``comp.param=value`` strings, applied after every binding and the
     scenario; an unknown component or parameter is an error naming it."""
 
-    def __init__(self, assignments: list[str]):
+    def __init__(self, assignments: list[str], *, origin: str = "--set"):
         self.assignments = [(text, parse_assignment(text)) for text in assignments]
+        self.origin = origin  # where the assignments come from, in errors: "--set", a spec file
 
     def apply(self, execution) -> None:
         for text, (comp, name, value) in self.assignments:
-            execution.set_parameter(comp, name, value, f"--set {text}")
+            execution.set_parameter(comp, name, value, f"{self.origin} {text}")
 
 
 class HoldInputs:

@@ -28,6 +28,7 @@ from orchestrator.core.execution import Execution
 from orchestrator.core.jsonio import jsonable
 from orchestrator.core.manipulator import SetValues, parse_assignment
 from orchestrator.core.observer import Observer, analysis_window
+from orchestrator.core.provenance import provenance
 from orchestrator.core.ssp.parameter_sets import scenario_binding
 from orchestrator.core.ssp.read import SspArchive, open_ssp, read_system
 
@@ -147,6 +148,11 @@ class RunSpec:
         """What a result's summary says of this spec beyond the core's fields."""
         return {}
 
+    def describe(self, execution: Execution) -> dict:
+        """What a result's provenance says of the system beyond its variant (e.g. what its
+        components are), JSON-ready."""
+        return {}
+
 
 @dataclass
 class Prepared:
@@ -175,13 +181,15 @@ class Prepared:
 
 
 @contextmanager
-def prepared(spec: RunSpec):
+def prepared(spec: RunSpec, *, origin: str = "--set"):
     """Read the SSP and set up an :class:`Execution` for ``spec``: bindings, scenario,
     overrides and :meth:`RunSpec.configure` applied, the stop time resolved and checked. Yields
-    a :class:`Prepared`; everything is closed on exit."""
+    a :class:`Prepared`; everything is closed on exit. ``origin`` names where the overrides come
+    from in errors."""
     archive, variant = open_ssp(spec.resolved().ssp, spec.variant)
     with archive:
         system = read_system(archive, variant)
+        variant = system.variant  # the file, when the variant was named by its SSD's own name
         with Execution(
             system,
             algorithm=spec.algorithm,
@@ -194,7 +202,7 @@ def prepared(spec: RunSpec):
                 if comp is None or comp not in ex.fmus:
                     raise UserError(f"{system.label}: scenario {spec.scenario!r} needs a {comp!r} component")
                 ex.add_parameters(scenario_binding(archive, spec.scenario), comp)
-            SetValues(list(spec.overrides)).apply(ex)
+            SetValues(list(spec.overrides), origin=origin).apply(ex)
             spec.configure(ex)
             scen = spec.scenario_of(ex)
             stop_time = spec.stop_time
@@ -235,6 +243,7 @@ class RunResult:
     exception: SimulationError | None = field(default=None, repr=False)
     scenario_window: tuple[float, float] | None = None
     window_note: str | None = None
+    provenance: dict = field(default_factory=dict)  # :func:`orchestrator.core.provenance.provenance`
 
     def __getattr__(self, name: str):
         spec = self.__dict__.get("spec")  # absent while unpickling
@@ -259,6 +268,7 @@ class RunResult:
             "scenario_window": self.scenario_window,
             "window_note": self.window_note,
             "order": self.order,
+            "provenance": self.provenance,
         }
         if self.error:
             out["error"] = self.error
@@ -292,6 +302,7 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
             interval=spec.interval,
             default=spec.default_signals,
         )
+        record = provenance(spec, prep, step_size=ex.step_size)
         error, exc = None, None
         start = time.perf_counter()
         phase = getattr(progress, "phase", None)
@@ -330,6 +341,7 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
             exception=exc,
             scenario_window=tuple(scen.analysis_window()) if scen is not None else None,
             window_note=note,
+            provenance=record,
         )
         if status == "interrupted":
             raise RunInterrupted(result)

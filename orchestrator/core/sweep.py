@@ -58,6 +58,7 @@ from pathlib import Path
 from orchestrator.core.errors import UserError, one_line
 from orchestrator.core.files import atomic_path, read_limited
 from orchestrator.core.manipulator import SetValues
+from orchestrator.core.provenance import provenance
 from orchestrator.core.simulation import RunSpec, prepared, simulate
 
 __all__ = [
@@ -73,6 +74,7 @@ __all__ = [
     "run_point",
     "check_spec",
     "row",
+    "sweep_provenance",
     "write_csv",
     "sweep",
 ]
@@ -345,10 +347,27 @@ def check_spec(spec: SweepSpec) -> None:
     the SSP, variant and scenario, the fixed overrides, the stop time and step, and every grid
     value's name and type. Reads the SSP and its FMUs; instantiates nothing."""
     for scenario in spec.axis("scenario"):
-        with prepared(spec.run.replace(scenario=scenario)) as prep:
-            prep.require_window(f"sweep spec {spec.path}" + (f", scenario {scenario}" if scenario else ""))
+        where = f"sweep spec {spec.path}"
+        with prepared(spec.run.replace(scenario=scenario), origin=f"{where}: set") as prep:
+            prep.require_window(where + (f", scenario {scenario}" if scenario else ""))
+            entry = "points" if spec.design else "grid"
             for name, values in spec.grid.items():
-                SetValues([f"{name}={v!r}" for v in values]).apply(prep.execution)
+                SetValues([f"{name}={v!r}" for v in values], origin=f"{where}: {entry}").apply(prep.execution)
+
+
+def sweep_provenance(spec: SweepSpec) -> dict:
+    """How a sweep is made (:func:`orchestrator.core.provenance.provenance` of the run every
+    point starts from, its SSP hashed), with the swept ``grid`` and the ``axes``."""
+    base = spec.run.resolved()
+    where = f"sweep spec {spec.path}"
+    try:
+        with prepared(base, origin=f"{where}: set") as prep:
+            record = provenance(base, prep, step_size=prep.execution.step_size)
+    except UserError as exc:  # its ssp, variant or scenario: the spec's, said so
+        if str(exc).startswith(where):
+            raise
+        raise UserError(f"{where}: {exc}") from None
+    return {"sweep_spec": str(Path(spec.path).absolute()), **record, "grid": spec.grid, "axes": spec.axes}
 
 
 def row(point: dict, result: dict | None) -> dict:

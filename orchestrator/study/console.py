@@ -7,7 +7,7 @@ import math
 
 from orchestrator.study.metrics import METRIC_UNITS
 
-__all__ = ["metric_lines", "window_line", "compare_lines", "convergence_lines", "scenario_lines"]
+__all__ = ["metric_lines", "run_lines", "window_line", "compare_lines", "convergence_lines", "scenario_lines"]
 
 
 def _unit(key: str) -> str:
@@ -19,6 +19,30 @@ def metric_lines(metrics: dict) -> list[str]:
     lines = [f"  {k:14s} {v:.6g} {_unit(k)}" for k, v in metrics.items() if k != "corners"]
     for corner, values in metrics.get("corners", {}).items():
         lines.append(f"  {corner}: " + "  ".join(f"{k} {v:.6g} {_unit(k)}" for k, v in values.items()))
+    return lines
+
+
+def run_lines(result) -> list[str]:
+    """What ran (controller, variant, scenario, EMC, overrides, SSP) and how it ended."""
+    prov = result.provenance or {}
+    controller = prov.get("controller")
+    what = f"{controller} ({result.variant})" if controller else result.variant
+    lines = [
+        f"{what} / {result.scenario or '(no scenario)'} / EMC {'on' if result.emc else 'off'}: "
+        f"{result.status}, {result.steps} steps of {result.step_size:g} s in {result.wall_s:.2f} s"
+    ]
+    if result.overrides:
+        lines.append("  overrides: " + ", ".join(result.overrides))
+    if prov.get("ssp_sha256"):
+        lines.append(f"  SSP {prov['spec']['ssp']} (sha256 {prov['ssp_sha256'][:12]})")
+    origin = prov.get("exported_from")
+    if origin and origin.get("spec"):
+        src = origin["spec"]
+        lines.append(
+            f"  exported from {src.get('ssp')}: {origin.get('controller') or src.get('variant')}, "
+            f"scenario {src.get('scenario') or '(the SSD defaults)'}"
+            + "".join(f", --set {o}" for o in src.get("overrides") or ())
+        )
     return lines
 
 
@@ -35,21 +59,27 @@ def compare_lines(report: dict) -> list[str]:
     """A :func:`orchestrator.study.compare.compare` report: per run the metrics, under them the change."""
     keys = list(report["units"])
     ref = report["baseline"]
-    where = f"{ref['variant']}, EMC {'on' if ref['emc'] else 'off'}" if ref else "nothing"
+    where = f"{ref.get('label') or ref['variant']}, EMC {'on' if ref['emc'] else 'off'}" if ref else "nothing"
+
+    def name(row) -> str:
+        label = row.get("label") or row["variant"]
+        return label if label == row["variant"] else f"{label} ({row['variant']})"
+
+    w = max([20] + [len(name(row)) for row in report["runs"]])
     lines = [
         f"scenario {report['scenario']}; change against {where}",
-        f"{'variant':16s} {'EMC':4s} " + " ".join(f"{k:>14s}" for k in keys),
-        f"{'':21s} " + " ".join(f"{'[' + _unit(k) + ']':>14s}" for k in keys),
+        f"{'controller (variant)':{w}s} {'EMC':4s} " + " ".join(f"{k:>14s}" for k in keys) + "  status",
+        f"{'':{w + 5}s} " + " ".join(f"{'[' + _unit(k) + ']':>14s}" for k in keys),
     ]
     for row in report["runs"]:
         vals = " ".join(f"{row['metrics'].get(k, math.nan):14.6g}" for k in keys)
-        lines.append(f"{row['variant']:16s} {'on' if row['emc'] else 'off':4s} {vals}  {row['status']}")
+        lines.append(f"{name(row):{w}s} {'on' if row['emc'] else 'off':4s} {vals}  {row['status']}")
         if "change_pct" in row:
             pct = " ".join(
                 f"{row['change_pct'][k]:+13.2f}%" if row["change_pct"].get(k) is not None else f"{'-':>14s}"
                 for k in keys
             )
-            lines.append(f"{'':21s} {pct}")
+            lines.append(f"{'':{w + 5}s} {pct}")
     return lines
 
 
@@ -57,7 +87,8 @@ def convergence_lines(study: dict) -> list[str]:
     """A convergence study: each run's relative error per metric, and the reference's values."""
     keys = [k for k in study["reference"] if k != "corners"]
     lines = [
-        f"{study['variant']} / {study['scenario']} / {study['stop_time']:g} s; "
+        f"{study.get('controller', study['variant'])} ({study['variant']}) / {study['scenario']} / "
+        f"{study['stop_time']:g} s; "
         f"default step {1e3 * study['default_step']:g} ms; reference step {study['reference_step']:g} s",
         f"{'algorithm':14s} {'coupling':9s} {'H [ms]':>7s} "
         + " ".join(f"{k:>11s}" for k in keys)

@@ -20,6 +20,7 @@ from orchestrator.core import interrupts
 from orchestrator.core.algorithm import ALGORITHMS
 from orchestrator.core.errors import SimulationError, UserError
 from orchestrator.core.execution import Execution
+from orchestrator.core.provenance import provenance
 from orchestrator.study import metrics as met
 from orchestrator.study.scenario_run import default_ssp, prepared, run
 
@@ -180,12 +181,14 @@ def convergence(
         h_default = float(default_step if default_step is not None else prep.execution.step_size)
         stop, start = prep.stop_time, prep.execution.start_time
         label = prep.variant
+        record = provenance(prep.spec, prep, step_size=prep.execution.step_size)
+        controller = record.get("controller") or label
     steps = sorted(steps or [h_default, h_default / 2, h_default / 4], reverse=True)
     interval = steps[0]
     _check_steps(steps, reference_step, stop - start)
     common = dict(variant=variant, scenario=scenario, overrides=overrides, stop_time=stop)
     what = scenario or "default scenario"
-    say(f"convergence: {label}, {what}, {stop:g} s; reference at {reference_step:g} s")
+    say(f"convergence: {controller} ({label}), {what}, {stop:g} s; reference at {reference_step:g} s")
     ref = reference_run(ssp, step=reference_step, interval=interval, progress=bar("reference"), **common)
     say(f"  reference: {ref['wall_s']:.1f} s wall")
     runs = []
@@ -203,10 +206,13 @@ def convergence(
                 )
                 res.raise_for_status()
                 err = relative_errors(res.metrics, ref["metrics"])
-                worst = max((abs(v) for k, v in err.items() if k != "corners" and v is not None), default=0.0)
+                pooled = {k: abs(v) for k, v in err.items() if k != "corners" and v is not None}
+                worst_key = max(pooled, key=pooled.get, default=None)
+                worst = pooled.get(worst_key, 0.0)
+                of = f" of {met.METRICS[worst_key].label}" if worst_key in met.METRICS else ""
                 say(
-                    f"  {algorithm:14s} {coupling:8s} H = {h * 1e3:g} ms: worst |rel err| "
-                    f"{100 * worst:.3f} % ({res.wall_s:.1f} s wall)"
+                    f"  {algorithm:14s} {coupling:8s} H = {h * 1e3:g} ms: largest relative error "
+                    f"{100 * worst:.3f} %{of} ({res.wall_s:.1f} s wall)"
                 )
                 runs.append(
                     {
@@ -216,6 +222,7 @@ def convergence(
                         "metrics": res.metrics,
                         "rel_err": err,
                         "max_abs_rel_err": worst,
+                        "max_abs_rel_err_metric": worst_key,
                         "max_abs_rel_err_corner": worst_corner(err),
                         "wall_s": res.wall_s,
                     }
@@ -224,6 +231,8 @@ def convergence(
         "default_step": h_default,
         "scenario": scenario,
         "variant": label,
+        "controller": controller,
+        "provenance": record,
         "stop_time": stop,
         "reference_step": reference_step,
         "reference": ref["metrics"],

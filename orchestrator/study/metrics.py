@@ -104,8 +104,10 @@ def metric_signals() -> list[str]:
 
 
 def default_signals(execution) -> list[str]:
-    """The default recording: the metric signals and ``uef_<c>.force``, those the system has."""
+    """The default recording: the metric signals, ``uef_<c>.force``, and the speed and
+    front-wheel steer the traces plot (what a scenario drives), those the system has."""
     wanted = metric_signals() + [f"uef_{c}.force" for c in CORNERS]
+    wanted += [f"{VEHICLE}.{n}" for n in ("vx", "steer")]
     out = []
     for sig in wanted:
         comp, _, name = sig.partition(".")

@@ -9,8 +9,9 @@ from pathlib import Path
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import write_atomic
 from orchestrator.core.jsonio import save_json
+from orchestrator.study.variants import run_title
 
-__all__ = ["write_run", "write_convergence"]
+__all__ = ["write_run", "write_compare", "write_convergence", "title_of"]
 
 
 def write_run(out: Path, result, summary: dict) -> None:
@@ -26,12 +27,48 @@ def write_run(out: Path, result, summary: dict) -> None:
         if len(result.recording.index):
             from orchestrator.study.plots import plot_traces
 
-            plot_traces(
-                result.recording, out / "traces.png", title=f"{result.variant} {result.scenario or ''}"
-            )
+            plot_traces(result.recording, out / "traces.png", title=title_of(result), window=result.window)
     except OSError as exc:
         raise UserError(f"--out {out}: cannot write results: {exc}") from None
     save_json(out / "metrics.json", summary)
+
+
+def write_compare(out: Path, report: dict, recordings: dict, *, overrides=()) -> list[str]:
+    """A comparison's folder: ``compare_traces.png`` (the runs' traces, one colour per run; when
+    a run recorded anything), ``compare_metrics.png`` (each metric's change against the
+    baseline; when there is one), then ``compare.json``. A previous comparison's files are
+    removed first. Returns the names written."""
+    from orchestrator.study.plots import plot_compare_metrics, plot_compare_traces
+
+    windows = [r["window"] for r in report["runs"] if r.get("window")]
+    emc = sorted({r["emc"] for r in report["runs"]}, reverse=True)
+    title = " · ".join(
+        [report["scenario"], ", ".join(dict.fromkeys(recordings))]
+        + ([f"EMC {'on' if emc[0] else 'off'}"] if len(emc) == 1 else [])
+        + list(overrides)
+    )
+    written = []
+    try:
+        for name in ("compare.json", "compare_traces.png", "compare_metrics.png"):
+            (out / name).unlink(missing_ok=True)
+        if any(len(df.index) for df in recordings.values()):
+            plot_compare_traces(
+                recordings, out / "compare_traces.png", title=title, window=windows[0] if windows else None
+            )
+            written.append("compare_traces.png")
+        if report.get("baseline"):
+            plot_compare_metrics(report, out / "compare_metrics.png")
+            written.append("compare_metrics.png")
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write results: {exc}") from None
+    save_json(out / "compare.json", report)
+    return ["compare.json", *written]
+
+
+def title_of(result) -> str:
+    """The title of a :class:`~orchestrator.core.simulation.RunResult`'s figures."""
+    controller = result.provenance.get("controller") or result.variant
+    return run_title(controller, result.scenario, result.emc, result.overrides, coupling=result.coupling)
 
 
 def write_convergence(out: Path, study: dict) -> None:

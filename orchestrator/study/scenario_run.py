@@ -23,6 +23,7 @@ from orchestrator.core.simulation import RunResult, RunSpec
 from orchestrator.study import metrics as met
 from orchestrator.study.coupling import NoEmc, ZohCoupling, warn_coupling
 from orchestrator.study.scenarios import SCENARIO_COMPONENT, vehicle_scenario
+from orchestrator.study.variants import components_of, controller_label
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
@@ -108,6 +109,10 @@ class ScenarioRun(RunSpec):
 
     def labels(self) -> dict:
         return {"emc": self.emc}
+
+    def describe(self, execution: Execution) -> dict:
+        components = components_of(execution)
+        return {"controller": controller_label(components), "components": components}
 
 
 def _check_road(ex: Execution, scen, stop_time: float) -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from orchestrator.core.errors import UserError
 from orchestrator.core.ssp.parameter_sets import list_scenarios, scenario_binding
 
-__all__ = ["SCENARIO_COMPONENT", "describe_scenarios", "vehicle_scenario"]
+__all__ = ["SCENARIO_COMPONENT", "describe_scenarios", "paper_order", "vehicle_scenario"]
 
 SCENARIO_COMPONENT = "vehicle"
 
@@ -33,6 +33,17 @@ def vehicle_scenario(parameters: dict):
         raise UserError(f"{SCENARIO_COMPONENT}: the scenario parameters are inconsistent: {exc}") from None
 
 
+def paper_order(names: list[str]) -> list[str]:
+    """``names`` in the paper's order (constant speeds, acceleration, deceleration phases, the
+    fishhook), any other after them in the order given."""
+    try:
+        from fmus.models.scenario import PAPER_SCENARIOS
+    except ImportError:
+        return list(names)
+    rank = {n: i for i, n in enumerate(PAPER_SCENARIOS)}
+    return sorted(names, key=lambda n: rank.get(n, len(rank)))
+
+
 def describe_scenarios(ssp) -> list[dict]:
     """Every scenario of the SSP at ``ssp``: ``name``, ``file`` and, for a vehicle scenario,
     ``kind``, ``v_start``, ``v_end`` (m/s), ``duration`` (s) and the RMS ``window`` (s)."""
@@ -41,7 +52,7 @@ def describe_scenarios(ssp) -> list[dict]:
     archive, _ = open_ssp(ssp)
     rows = []
     with archive:
-        for name in list_scenarios(archive):
+        for name in paper_order(list_scenarios(archive)):
             binding = scenario_binding(archive, name)
             row = {"name": name, "file": binding.origin}
             try:

@@ -46,6 +46,9 @@ ROOT = Path(__file__).resolve().parents[2]
 VEHICLE, UEF, DRIVE = "VehicleRoad", "PmsmUef", "DpccDrive"
 #: variant -> controller FMU (None: passive)
 VARIANTS = {"SystemStructure": "DmpcController", "Pid": "PidController", "Passive": None}
+# the name each SSD gives itself: the default variant's file must be SystemStructure.ssd (what
+# SSP tools load), its own name says what it is, and either selects it
+SSD_NAMES = {"SystemStructure": "Dmpc"}
 DESCRIPTIONS = {
     "SystemStructure": "In-wheel-motor EV with the distributed MPC active suspension",
     "Pid": "In-wheel-motor EV with the PID active suspension",
@@ -275,7 +278,7 @@ def generate(fmus_dir: str | Path) -> tuple[dict[str, bytes], dict[str, list[str
         conns = _connections(fmus, controller)
         units = _units(used, {c[3] for comp in comps for c in comp.connectors if c[3]})
         files[f"{variant}.ssd"] = ssd_xml(
-            variant,
+            SSD_NAMES.get(variant, variant),
             comps,
             conns,
             system_name="IwmEv",

@@ -4,6 +4,8 @@ specification's :attr:`~orchestrator.core.simulation.RunSpec.scenario_component`
 
 from __future__ import annotations
 
+import re
+
 from orchestrator.core.errors import UserError
 from orchestrator.core.ssp.read import SspArchive, read_parameter_set
 
@@ -13,13 +15,22 @@ SCENARIO_DIR = "resources/scenarios"
 
 
 def list_scenarios(archive: SspArchive) -> list[str]:
-    """The scenario names of an SSP (``resources/scenarios/<name>.ssv``), sorted."""
+    """The scenario names of an SSP (``resources/scenarios/<name>.ssv``), in natural order
+    (``const_5`` before ``const_10``)."""
     prefix = SCENARIO_DIR + "/"
     return sorted(
-        n[len(prefix) : -4]
-        for n in archive.names()
-        if n.startswith(prefix) and n.endswith(".ssv") and "/" not in n[len(prefix) :]
+        (
+            n[len(prefix) : -4]
+            for n in archive.names()
+            if n.startswith(prefix) and n.endswith(".ssv") and "/" not in n[len(prefix) :]
+        ),
+        key=natural_key,
     )
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key that orders the digit runs of ``name`` as numbers."""
+    return tuple((0, int(part), "") if part.isdigit() else (1, 0, part) for part in re.split(r"(\d+)", name))
 
 
 def scenario_binding(archive: SspArchive, name: str):

@@ -49,6 +49,8 @@ __all__ = [
     "read_system",
     "read_parameter_set",
     "variants",
+    "variant_names",
+    "resolve_variant",
     "validate_ssp",
     "validate_document",
     "parse_xml",
@@ -62,6 +64,9 @@ NS = dict(
 OSP_ANNOTATION = "com.opensimulationplatform"
 # System-level annotation: the Gauss-Seidel order, <iwm:ExecutionOrder><iwm:Component name=.../>
 ORDER_ANNOTATION = "org.iwm-cosim.ExecutionOrder"
+# System-level annotation of an exported SSD: how it was made, <iwm:Provenance> holding a JSON object
+PROVENANCE_ANNOTATION = "org.iwm-cosim.Provenance"
+MAX_PROVENANCE_CHARS = 1 << 20
 SCHEMAS = {"SSD": "SystemStructureDescription.xsd", "SSV": "SystemStructureParameterValues.xsd"}
 ROOTS = {"SSD": f"{{{NS['ssd']}}}SystemStructureDescription", "SSV": f"{{{NS['ssv']}}}ParameterSet"}
 DEFAULT_VARIANT = "SystemStructure"
@@ -164,6 +169,7 @@ class System:
     step_size: float | None = None
     units: dict[str, dict[str, float]] = field(default_factory=dict)
     order: list[str] | None = None  # Gauss-Seidel order from the ExecutionOrder annotation
+    provenance: dict | None = None  # how an exported SSD was made (its Provenance annotation)
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -185,6 +191,36 @@ def variants(archive: SspArchive) -> list[str]:
     """The variant names: every root-level ``NAME.ssd``, ``SystemStructure`` first."""
     names = sorted(n[:-4] for n in archive.names() if "/" not in n and n.endswith(".ssd"))
     return sorted(names, key=lambda n: n != DEFAULT_VARIANT)
+
+
+def variant_names(archive: SspArchive) -> dict[str, str]:
+    """Each variant (``NAME`` of ``NAME.ssd``, as :func:`variants`) and the name its SSD gives
+    itself (the ``SystemStructureDescription``'s ``name``; ``NAME`` when it has none). The
+    default variant must be the file ``SystemStructure.ssd`` for other SSP tools; its own name
+    can say what it is."""
+    out = {}
+    for v in variants(archive):
+        member = f"{v}.ssd"
+        own = parse_xml(archive.read(member), archive.label(member)).get("name")
+        out[v] = own.strip() if own and own.strip() else v
+    return out
+
+
+def resolve_variant(archive: SspArchive, name: str) -> str:
+    """The variant called ``name``: the file ``NAME.ssd``, else the one SSD whose own name is
+    ``name`` (case-insensitively). Raises :class:`SspError` listing the variants."""
+    if f"{name}.ssd" in archive:
+        return name
+    names = variant_names(archive)
+    hits = [v for v, own in names.items() if own.lower() == name.lower() or v.lower() == name.lower()]
+    if len(hits) == 1:
+        return hits[0]
+    owns = list(names.values())
+    listed = ", ".join(  # an own name shown where it selects the variant: its own, and unique
+        f"{v} ({own})" if own != v and owns.count(own) == 1 and own not in names else v
+        for v, own in names.items()
+    )
+    raise SspError(f"{archive.path}: no variant {name!r} ({name}.ssd); variants: {listed or 'none'}")
 
 
 def _convert(kind: str, raw: str, label: str, name: str):
@@ -274,10 +310,8 @@ def read_system(path: str | Path | SspArchive, variant: str | None = None) -> Sy
         archive, variant = path, variant or DEFAULT_VARIANT
     else:
         archive, variant = open_ssp(path, variant)
+    variant = resolve_variant(archive, variant)
     ssd_name = f"{variant}.ssd"
-    if ssd_name not in archive:
-        available = ", ".join(variants(archive)) or "none"
-        raise SspError(f"{archive.path}: no variant {variant!r} ({ssd_name}); variants: {available}")
     label = archive.label(ssd_name)
     root = parse_xml(archive.read(ssd_name), label)
     _validate(root, "SSD", label)
@@ -382,6 +416,8 @@ def read_system(path: str | Path | SspArchive, variant: str | None = None) -> Sy
                     f"{label}: {ORDER_ANNOTATION} annotation lists {names}, not each component once"
                 )
             system.order = names
+        elif a.get("type") == PROVENANCE_ANNOTATION:
+            system.provenance = _provenance(a, label)
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
         system.start_time = _number_attr(exp, "startTime", label, "DefaultExperiment")
@@ -402,6 +438,23 @@ def read_system(path: str | Path | SspArchive, variant: str | None = None) -> Sy
             _number_attr(bu, attr, label, what)
         system.units[u.get("name")] = dict(bu.attrib) if bu is not None else {}
     return system
+
+
+def _provenance(annotation, label: str) -> dict:
+    """The JSON object of a Provenance annotation (an error naming the SSD if it is not one)."""
+    import json
+
+    el = annotation.find("iwm:Provenance", NS)
+    text = (el.text or "") if el is not None else ""
+    if len(text) > MAX_PROVENANCE_CHARS:
+        raise SspError(f"{label}: {PROVENANCE_ANNOTATION} annotation: over {MAX_PROVENANCE_CHARS} characters")
+    try:
+        value = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise SspError(f"{label}: {PROVENANCE_ANNOTATION} annotation: not a JSON object ({exc})") from None
+    if not isinstance(value, dict):
+        raise SspError(f"{label}: {PROVENANCE_ANNOTATION} annotation: not a JSON object")
+    return value
 
 
 def _reject_unsupported(system_el, label: str) -> None:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from lxml import etree
 
-from orchestrator.core.ssp.read import NS, ORDER_ANNOTATION, OSP_ANNOTATION
+from orchestrator.core.ssp.read import NS, ORDER_ANNOTATION, OSP_ANNOTATION, PROVENANCE_ANNOTATION
 
 __all__ = ["Conn", "Comp", "Binding", "ssd_xml", "ssv_xml", "format_value"]
 
@@ -133,12 +133,14 @@ def ssd_xml(
     step_size: float | None = None,
     generation_tool: str | None = None,
     order: list[str] | None = None,
+    provenance: dict | None = None,
 ) -> bytes:
     """An SSD with one system of FMU components (see :class:`Comp`, :class:`Conn`); ``units``
     maps unit names to base-unit exponents; ``step_size`` becomes an OSP FixedStepAlgorithm;
-    ``order`` a system-level ExecutionOrder annotation (the Gauss-Seidel order)."""
+    ``order`` a system-level ExecutionOrder annotation (the Gauss-Seidel order); ``provenance``
+    a Provenance annotation holding it as JSON (how an exported SSD was made)."""
     nsmap = {"ssd": NS["ssd"], "ssc": NS["ssc"], "ssv": NS["ssv"]}
-    if order is not None:
+    if order is not None or provenance is not None:
         nsmap["iwm"] = NS["iwm"]
     if step_size is not None or any(c.step_size_hint for c in components):
         nsmap["osp"] = NS["osp"]
@@ -182,12 +184,18 @@ def ssd_xml(
                 if k.offset is not None:
                     attrs["offset"] = repr(float(k.offset))
                 etree.SubElement(ce, _SSC + "LinearTransformation", attrs)
-    if order is not None:
+    if order is not None or provenance is not None:
         anns = etree.SubElement(system, _SSD + "Annotations")
+    if order is not None:
         ann = etree.SubElement(anns, _SSC + "Annotation", type=ORDER_ANNOTATION)
         seq = etree.SubElement(ann, _IWM + "ExecutionOrder")
         for name in order:
             etree.SubElement(seq, _IWM + "Component", name=name)
+    if provenance is not None:
+        from orchestrator.core.jsonio import dumps
+
+        ann = etree.SubElement(anns, _SSC + "Annotation", type=PROVENANCE_ANNOTATION)
+        etree.SubElement(ann, _IWM + "Provenance").text = dumps(provenance, indent=1)
     if units:
         _units(root, _SSD, units)
     if start_time is not None or stop_time is not None or step_size is not None:

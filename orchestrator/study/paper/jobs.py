@@ -63,6 +63,7 @@ def _run_job(ssp: str, job: Job) -> dict:
         "steps": r.steps,
         "stop_time": r.stop_time,
         "recording": r.recording,
+        "provenance": r.provenance,
     }
 
 

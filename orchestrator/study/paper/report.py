@@ -112,7 +112,8 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
         if quick
         else "full runs"
     )
-    head = f"SSP `{ssp}`; {mode}; {len(results)} runs, {wall_s:.0f} s wall."
+    made = study_provenance(ssp, results)
+    head = f"SSP `{ssp}`{made['text']}; {mode}; {len(results)} runs, {wall_s:.0f} s wall."
     write_atomic(  # each file whole or not at all
         out / "tables.md", "# iwm-cosim: the paper's study\n\n" + head + "\n\n" + "\n\n".join(tables) + "\n"
     )
@@ -158,14 +159,32 @@ def write_outputs(results, out, *, ssp, scenarios, variants, quick, span, wall_s
         "emc": emc_rows,
         "fishhook_emc": fish_rows,
         "findings": facts,
+        "provenance": made["record"],
         "runs": {
-            k: {kk: r[kk] for kk in ("status", "error", "metrics", "window", "wall_s", "steps")}
+            k: {
+                kk: r.get(kk)
+                for kk in ("status", "error", "metrics", "window", "wall_s", "steps", "provenance")
+            }
             for k, r in results.items()
         },
         "figures": [str(p) for p in figs.values() if p is not None],
         "wall_s": wall_s,
         "markdown": "\n".join(md),
     }
+
+
+def study_provenance(ssp, results: dict) -> dict:
+    """How the study was made, from its runs' records (each run keeps its own in ``runs``):
+    ``record`` (the SSP, its hash, the tool's and libraries' versions) and ``text`` for the
+    report's first line."""
+    first = next((r["provenance"] for r in results.values() if r.get("provenance")), None)
+    if not first:
+        return {"record": {"ssp": str(ssp)}, "text": ""}
+    keys = ("ssp_sha256", "tool", "version", "commit", "python", "fmpy", "pythonfmu")
+    record = {"ssp": first["spec"]["ssp"], **{k: first.get(k) for k in keys}}
+    commit = f", commit {record['commit'][:10]}" if record.get("commit") else ""
+    text = f" (sha256 {record['ssp_sha256'][:12]}), {record['tool']} {record['version']}{commit}"
+    return {"record": record, "text": text}
 
 
 def results_change(on: dict, off: dict, key: str) -> float:
