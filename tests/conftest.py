@@ -147,3 +147,21 @@ def discarded_step_log(run: FmuRunner, h: float = 1e-3, nan_output: str | None =
     finally:
         run.free()
     return run.log()
+
+
+def cli(capsys, *argv) -> tuple[int, str, str]:
+    """``iwm-cosim ARGV`` in this process: its exit code, stdout and stderr (``capsys``'s)."""
+    from orchestrator.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_json(out: str) -> dict:
+    """The one JSON object a ``--json`` command printed (its only non-empty line)."""
+    import json
+
+    lines = [ln for ln in out.splitlines() if ln.strip()]
+    assert len(lines) == 1, out
+    return json.loads(lines[0])

@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import cli as _cli
+from conftest import one_json as _one_json
 from fixtures import sspkit as kit
 from fixtures.sspkit import Binding, Comp, Conn
 
-from orchestrator.cli import main
 from orchestrator.core.observer import read_recording
 from orchestrator.core.ssp.write import ssd_xml, ssv_xml
 
@@ -40,18 +41,6 @@ def ssp(tmp_path, fmus):
         tmp_path / "sys", fmus, {"SystemStructure": _system(), "Failing": _system(0.0105)}, files
     )
     return kit.zip_folder(folder, tmp_path / "sys.ssp")
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _one_json(out: str) -> dict:
-    lines = [ln for ln in out.splitlines() if ln.strip()]
-    assert len(lines) == 1, out
-    return json.loads(lines[0])
 
 
 @pytest.mark.parametrize(

@@ -5,16 +5,9 @@ from __future__ import annotations
 import json
 
 from conftest import SSP_DIR
-
-from orchestrator.cli import main
+from conftest import cli as _cli
 
 SSP = SSP_DIR / "IwmEv.ssp"
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_a_run_before_the_scenarios_window_has_no_metrics_and_says_so(capsys):

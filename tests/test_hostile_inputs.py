@@ -13,11 +13,11 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import cli as _cli
 from fixtures import sspkit as kit
 from fixtures.sspkit import Binding, Comp, Conn
 
 from orchestrator import run
-from orchestrator.cli import main
 from orchestrator.core.errors import SspError, UserError
 from orchestrator.core.slave import resource_location
 from orchestrator.core.ssp.read import read_system
@@ -40,12 +40,6 @@ def _ssd(src_unit="m", dst_unit="m", factor=None, offset=None, **extra) -> bytes
 @pytest.fixture
 def folder(tmp_path, fmus):
     return kit.make_ssp(tmp_path / "sys", fmus, {"SystemStructure": _ssd()})
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # -- 1. any legal extraction path ----------------------------------------------------------------

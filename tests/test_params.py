@@ -9,6 +9,8 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import cli as _cli
+from conftest import one_json as _one_json
 from fmpy import read_model_description
 from fmpy.model_description import ModelVariable, SimpleType
 from lxml import etree
@@ -21,18 +23,6 @@ from orchestrator.core.ssp.read import NS, SspArchive, read_parameter_set
 from orchestrator.core.values import ParameterValue
 
 VARIANTS = ("SystemStructure", "Pid", "Passive")
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _one_json(out: str) -> dict:
-    lines = [ln for ln in out.splitlines() if ln.strip()]
-    assert len(lines) == 1, out
-    return json.loads(lines[0])
 
 
 def _params(capsys, *argv) -> dict:

@@ -9,12 +9,13 @@ import shlex
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
 from conftest import SSP_DIR
+from conftest import cli as _cli
 
-from orchestrator.cli import main
 from orchestrator.core.errors import SspError, UserError
 from orchestrator.core.provenance import rerun_spec
 from orchestrator.core.ssp.read import SspArchive, read_system, resolve_variant
@@ -22,12 +23,6 @@ from orchestrator.study.scenario_run import ScenarioRun, run
 
 SSP = SSP_DIR / "IwmEv.ssp"
 SHORT = 1.2  # s: the const_20 RMS window (1-10 s) is open by then
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _sha(path: Path) -> str:
@@ -131,10 +126,7 @@ def test_rerun_refuses_a_record_whose_ssp_has_changed(tmp_path):
 
 def test_a_hostile_provenance_annotation_is_a_named_error(tmp_path):
     folder = tmp_path / "ssp"
-    with SspArchive(SSP) as a:
-        for name in a.names():
-            (folder / name).parent.mkdir(parents=True, exist_ok=True)
-            (folder / name).write_bytes(a.read(name, 1 << 30))
+    zipfile.ZipFile(SSP).extractall(folder)
     ssd = folder / "Pid.ssd"
     text = ssd.read_text()
     bad = (
@@ -148,10 +140,7 @@ def test_a_hostile_provenance_annotation_is_a_named_error(tmp_path):
 
 def test_a_folder_hashes_by_its_files_so_a_copy_hashes_the_same(tmp_path):
     folder = tmp_path / "a"
-    with SspArchive(SSP) as a:
-        for name in a.names():
-            (folder / name).parent.mkdir(parents=True, exist_ok=True)
-            (folder / name).write_bytes(a.read(name, 1 << 30))
+    zipfile.ZipFile(SSP).extractall(folder)
     shutil.copytree(folder, tmp_path / "b [copy]")
     with SspArchive(folder) as a, SspArchive(tmp_path / "b [copy]") as b:
         assert a.sha256() == b.sha256() != _sha(SSP)

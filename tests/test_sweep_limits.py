@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import cli as _cli
 from fixtures import sspkit as kit
 
-from orchestrator.cli import main
 from orchestrator.core import sweep as sw
 from orchestrator.core.errors import UserError
 from orchestrator.core.files import MAX_TEXT_BYTES
@@ -46,12 +46,6 @@ def _spec(tmp_path: Path, ssp: Path | str, grid: str, stop_time: float = 0.01) -
     spec = tmp_path / "spec.toml"
     spec.write_text(f'ssp = "{ssp}"\nstop_time = {stop_time}\n[grid]\n{grid}\n')
     return spec
-
-
-def _cli(capsys, *argv) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _child(*argv, tmp: Path, timeout: float = WAIT) -> subprocess.CompletedProcess:

@@ -255,15 +255,13 @@ class Execution:
         for v in self.fmus[component].md.modelVariables:
             if v.causality == "parameter" and v.start is not None:
                 out[v.name] = coerce(v, v.start, v.name, "modelDescription")
-        for (comp, name), pv in self._values.items():
-            if comp == component:
-                out[name] = pv.value
+        out.update(self.bound_values(component))
         return out
 
     def bound_values(self, component: str) -> dict[str, object]:
         """The values the bindings, the scenario and overrides give ``component``'s variables (its
         FMU's own start values left out), in the order they were first set."""
-        return {name: pv.value for (comp, name), pv in self._values.items() if comp == component}
+        return {name: pv.value for name, pv in self.bound(component).items()}
 
     def bound(self, component: str) -> dict[str, ParameterValue]:
         """What :meth:`bound_values` gives, each with where its value came from: variable name ->
