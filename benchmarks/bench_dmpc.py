@@ -1,9 +1,11 @@
-"""DMPC timing per control period: the four corner QPs over all coordination iterations against the
-centralised QP of the same cost, measured side by side on the same states (``python -m benchmarks dmpc``).
+"""DMPC timing per control period: the four corner QPs over all coordination iterations, on DAQP
+(the default) and on OSQP, against the centralised QP of the same cost on OSQP (the reference),
+measured side by side on the same states (``python -m benchmarks dmpc``).
 
 States come from a closed-loop run of the linear-car harness (20 m/s, ISO 8608 class B). For each
-state both controllers (each with its own warm start, as in closed loop) solve in turn; printed:
-the whole controller call (coordination included) and OSQP's own solve time summed over the QPs.
+state the three controllers (each with its own warm start, as in closed loop) solve in turn;
+printed: the whole controller call (coordination included) and the solver's own time summed over
+the QPs. Target (issue 26): the DMPC call on DAQP at most 1.0x the centralised OSQP call.
 """
 
 from __future__ import annotations
@@ -28,26 +30,27 @@ def _states(seconds: float) -> list[tuple[np.ndarray, np.ndarray]]:
     return out[int(1.0 / ctrl.params.period) :]  # after the 1 s lead-in
 
 
-def _osqp_time(ctrl) -> float:
+def _solver_time(ctrl) -> float:
     qps = (ctrl._corner_qps or []) + ([ctrl._central_qp] if ctrl._central_qp is not None else [])
     return sum(q.run_time for q in qps)
 
 
 def main(seconds: float = 4.0) -> dict[str, float]:
     states = _states(seconds)
-    dist = vehicle_controller()
+    dist = vehicle_controller(DmpcParams(qp_solver="daqp"))
+    dist_osqp = vehicle_controller(DmpcParams(qp_solver="osqp"))
     cent = vehicle_controller(DmpcParams(mode="centralised"))
     rows = []
     for x0, w in states:
-        o0 = _osqp_time(dist)
-        t0 = time.perf_counter()
-        sd = dist.solve(x0, w)
-        t1 = time.perf_counter()
-        o1, c0 = _osqp_time(dist), _osqp_time(cent)
-        t2 = time.perf_counter()
-        sc = cent.solve(x0, w)
-        t3 = time.perf_counter()
-        rows.append((t1 - t0, o1 - o0, t3 - t2, _osqp_time(cent) - c0, sd.iterations, sd.cost / sc.cost))
+        row = []
+        for ctrl in (dist, cent, dist_osqp):
+            s0 = _solver_time(ctrl)
+            t0 = time.perf_counter()
+            sol = ctrl.solve(x0, w)
+            t1 = time.perf_counter()
+            row += [t1 - t0, _solver_time(ctrl) - s0, sol]
+        sd, sc = row[2], row[5]
+        rows.append((row[0], row[1], row[3], row[4], sd.iterations, sd.cost / sc.cost, row[6], row[7]))
     a = np.array(rows)
     ms = 1e3
 
@@ -61,15 +64,19 @@ def main(seconds: float = 4.0) -> dict[str, float]:
     )
     print(f"{'per control period':40s} {'median ms':>10s} {'p99 ms':>10s}")
     for label, col in (
-        ("distributed, 4 corners, whole call", 0),
-        ("distributed, OSQP time summed", 1),
-        ("centralised, whole call", 2),
-        ("centralised, OSQP time", 3),
+        ("distributed on DAQP, whole call", 0),
+        ("distributed on DAQP, DAQP time summed", 1),
+        ("distributed on OSQP, whole call", 6),
+        ("distributed on OSQP, OSQP time summed", 7),
+        ("centralised on OSQP, whole call", 2),
+        ("centralised on OSQP, OSQP time", 3),
     ):
         med, p99 = stats(col)
         print(f"{label:40s} {med:10.3f} {p99:10.3f}")
     ratio = np.median(a[:, 0]) / np.median(a[:, 2])
-    print(f"distributed / centralised (median whole call): {ratio:.2f}")
+    ratio_osqp = np.median(a[:, 6]) / np.median(a[:, 2])
+    print(f"distributed on DAQP / centralised (median whole call): {ratio:.2f}   (target <= 1.0)")
+    print(f"distributed on OSQP / centralised (median whole call): {ratio_osqp:.2f}")
     print(
         f"coordination iterations: mean {a[:, 4].mean():.2f}; cost ratio distributed/centralised: median "
         f"{np.median(a[:, 5]):.5f}, max {a[:, 5].max():.4f}"
@@ -79,6 +86,8 @@ def main(seconds: float = 4.0) -> dict[str, float]:
         "dist_p99_ms": stats(0)[1],
         "cent_median_ms": stats(2)[0],
         "ratio": ratio,
+        "dist_osqp_median_ms": stats(6)[0],
+        "ratio_osqp": ratio_osqp,
     }
 
 

@@ -23,6 +23,7 @@ from fmus.models.dmpc import (
     fast_mode_filter,
     vehicle_controller,
 )
+from fmus.models.mpc import QP_SOLVERS
 from fmus.models.road import RoadProfile, RoadSpec
 from fmus.models.scenario import Scenario
 from fmus.models.vertical import linear_model
@@ -359,7 +360,7 @@ def test_distributed_cost_within_5_percent_of_centralised(states):
 
 def test_failed_qps_give_the_shifted_plan_and_are_counted(states):
     x0, w = states[10]
-    ctrl = vehicle_controller(DmpcParams(osqp_max_iter=1, coord_iterations=3))
+    ctrl = vehicle_controller(DmpcParams(qp_solver="osqp", osqp_max_iter=1, coord_iterations=3))
     plan = np.linspace(-1.0, 1.0, 40)  # a known previous plan (normalised, corner-major)
     ctrl.plan = plan.copy()
     sol = ctrl.solve(x0, w)
@@ -384,7 +385,7 @@ def test_same_inputs_give_bit_identical_outputs(states):
 
 
 # the hot path (compiled kernels, OSQP's extension called directly) against what it must equal
-FAILING = dict(osqp_max_iter=40, sd_max=0.004)  # some corner QPs fail, soft limits active
+FAILING = dict(qp_solver="osqp", osqp_max_iter=40, sd_max=0.004)  # some OSQP QPs fail, soft limits active
 
 
 def _run(ctrl, states):
@@ -409,17 +410,20 @@ def test_compiled_and_plain_python_controllers_agree(states, mode):
             assert sum(f for *_, f in a[2]) > 0
 
 
-def test_a_restored_controller_continues_bit_for_bit_beside_the_original(states):
-    # an FMU state (of a restored controller): OSQP is rebuilt from its setup data, the corner QPs'
-    # data stay rows of the stacked arrays, the original's workspace stays its own
-    ctrl = vehicle_controller(DmpcParams(**FAILING))
+@pytest.mark.parametrize("solver", QP_SOLVERS)
+def test_a_restored_controller_continues_bit_for_bit_beside_the_original(states, solver):
+    # an FMU state (of a restored controller): OSQP and DAQP are rebuilt from their setup data (and
+    # DAQP's active set), the corner QPs' data stay rows of the stacked arrays, the original's
+    # workspace stays its own. OSQP with failing QPs; DAQP with its soft limits active.
+    ctrl = vehicle_controller(DmpcParams(**(FAILING | {"qp_solver": solver})))
     _run(ctrl, states[:25])
     copy = load_state(dump_state(load_state(dump_state(ctrl))))
     for x0, w in states[25:]:
         sa, sb = ctrl.solve(x0, w), copy.solve(x0, w)
         assert np.array_equal(sa.plan, sb.plan) and sa.cost == sb.cost
         assert (sa.qp_iterations, sa.failures) == (sb.qp_iterations, sb.failures)
-    assert ctrl.qp_failures == copy.qp_failures > 0
+    assert ctrl.qp_failures == copy.qp_failures
+    assert ctrl.qp_failures > 0 or solver == "daqp"
 
 
 def test_the_cost_equals_the_predicted_outputs_weighted(states):
@@ -603,7 +607,9 @@ def test_bad_fmu_parameter_value_names_the_fmu_parameter():
     d = DmpcParams()
     for name, (field, _kind) in DMPC_PARAMETERS.items():
         value = getattr(d, field[0])[field[1]] if isinstance(field, tuple) else getattr(d, field)
-        good[name] = {"mode": d.mode == "centralised", "terminal": d.terminal == "lqr"}.get(field, value)
+        selectors = {"mode": d.mode == "centralised", "terminal": d.terminal == "lqr"}
+        selectors["qp_solver"] = QP_SOLVERS.index(d.qp_solver)
+        good[name] = selectors.get(field, value)
     assert dmpc_params_from_parameters(good) == replace(d, osqp_eps_rel=d.osqp_eps_abs)
     for name, bad, field in (("fast_filter", 2.0, "fast_mode_filter"), ("horizon", 0, "horizon")):
         with pytest.raises(ValueError, match=rf"{field}.*\(FMU parameter {name}\)$"):

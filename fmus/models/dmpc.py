@@ -14,7 +14,8 @@ What this module does with it (docs/model.md has the reasoning):
   with the paper's weights, plus an optional LQR terminal cost;
 - disturbances held over the horizon at their measured values; the UEF modelled as a negative
   stiffness ``k_e`` about the measured point (:func:`with_uef_stiffness`);
-- one OSQP problem per corner (set up once, warm-started, updated with new vectors); the corners
+- one QP per corner (DAQP by default, or OSQP; set up once, warm-started, updated with new
+  vectors); the corners
   coordinate by a relaxed Jacobi exchange of their plans (cooperative DMPC: each corner minimises
   the global cost over its own input sequence, the others' plans held), with a monotonicity
   safeguard; its fixed point is the centralised optimum;
@@ -26,7 +27,8 @@ What this module does with it (docs/model.md has the reasoning):
 Units: SI at the interface (states m, m/s, rad, rad/s; forces N); the QPs work in normalised units.
 
 The pieces, one module each: the decomposition (:mod:`fmus.models.decomposition`), the condensed
-problem and its parameters (:mod:`fmus.models.mpc`), the OSQP problems (:mod:`fmus.models.qp`), the
+problem and its parameters (:mod:`fmus.models.mpc`), the QPs (:mod:`fmus.models.dense_qp` on DAQP,
+:mod:`fmus.models.qp` on OSQP), the
 fast-mode measurement filter (:mod:`fmus.models.fastmodes`); here, the coordination of the corners,
 the controller and its construction from the FMU's flat parameters.
 """
@@ -40,9 +42,10 @@ import numpy as np
 
 from .control import Measurement, SampledLaw, zoh
 from .decomposition import CoupledSystem, coupled_system, with_uef_stiffness
+from .dense_qp import DenseQp
 from .fastmodes import FastModeFilter, fast_mode_filter
 from .jit import kernel
-from .mpc import MPC_RULES, DmpcParams, MpcProblem, MpcSolution, build_problem, dare
+from .mpc import MPC_RULES, QP_SOLVERS, DmpcParams, MpcProblem, MpcSolution, build_problem, dare
 from .params import Param, as_tuple, fields_from_parameters, parameter_defaults, table
 from .qp import SoftQp
 from .vertical import VerticalParams, linear_model
@@ -277,8 +280,9 @@ class DmpcController:
     def _corners(self) -> list[SoftQp]:
         if self._corner_qps is None:
             pb = self.problem
+            qp_class = DenseQp if self.params.qp_solver == "daqp" else SoftQp
             self._corner_qps = qps = [
-                SoftQp(pb.H[b, b], pb.Zu[z, b], pb.n_con, pb.N, pb.u_bound, self.params)
+                qp_class(pb.H[b, b], pb.Zu[z, b], pb.n_con, pb.N, pb.u_bound, self.params)
                 for b, z in zip(self._blocks, self._zrows, strict=True)
             ]
             # every corner's data vectors as rows of three arrays, filled by one kernel call
@@ -490,6 +494,7 @@ def vehicle_controller(
 # -- construction from flat parameters (the DmpcController FMU's names) -------------------------
 _D = DmpcParams()
 _MODE, _TERMINAL = ("distributed", "centralised"), ("none", "lqr")
+_CHOICES = {"mode": _MODE, "terminal": _TERMINAL, "qp_solver": QP_SOLVERS}
 
 
 def _param(name, field, kind, unit, text) -> Param:
@@ -498,9 +503,9 @@ def _param(name, field, kind, unit, text) -> Param:
     default = getattr(_D, base)
     if index:
         default = default[int(index.rstrip("]"))]
-    choices = {"mode": _MODE, "terminal": _TERMINAL}.get(field)
-    if choices is not None:
-        default = choices.index(default) == 1
+    choices = _CHOICES.get(field)
+    if choices is not None:  # an Integer selects by index, a Boolean between two
+        default = choices.index(default) if kind == "Integer" else choices.index(default) == 1
     rule = MPC_RULES.get(base)
     return Param(name, field, kind, unit, text, default, rule.bounds if rule else None, choices)
 
@@ -536,8 +541,12 @@ DMPC_CONTROLLER_PARAMETERS = table(
     _param("coord_tol", "coord_tol", "Real", "1",
            "Coordination stops when one iteration lowers the cost by less than this fraction"),
     _param("relaxation", "relaxation", "Real", "1", "Jacobi relaxation factor; 0 = automatic"),
-    _param("qp_max_iter", "osqp_max_iter", "Integer", None, "OSQP iteration limit per QP"),
-    _param("qp_eps", "osqp_eps_abs", "Real", "1", "OSQP absolute and relative tolerance"),
+    _param("qp_solver", "qp_solver", "Integer", None,
+           "Solver of the corner QPs: 0 = OSQP, 1 = DAQP (the centralised QP is always OSQP)"),
+    _param("qp_max_iter", "osqp_max_iter", "Integer", None,
+           "OSQP iteration limit per QP (qp_solver 0 and the centralised QP)"),
+    _param("qp_eps", "osqp_eps_abs", "Real", "1",
+           "OSQP absolute and relative tolerance (qp_solver 0 and the centralised QP)"),
     _param("centralised", "mode", "Boolean", None, "Solve one centralised QP instead of the four corner QPs"),
     _param("terminal_lqr", "terminal", "Boolean", None, "LQR terminal cost (else none, as in the paper)"),
     _param("delay_compensation", "delay_compensation", "Boolean", None,

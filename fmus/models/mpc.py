@@ -15,7 +15,7 @@ from .decomposition import CoupledSystem
 from .jit import kernel
 from .params import NON_NEGATIVE, POSITIVE, Bounds, Rule, check_fields
 
-__all__ = ["MPC_RULES", "DmpcParams", "MpcProblem", "MpcSolution", "build_problem", "dare"]
+__all__ = ["MPC_RULES", "QP_SOLVERS", "DmpcParams", "MpcProblem", "MpcSolution", "build_problem", "dare"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,9 @@ class DmpcParams:
     # ``fast_mode_cutoff`` Hz are fast. See :meth:`DmpcController.filter_state`.
     fast_mode_filter: float = 0.9
     fast_mode_cutoff: float = 40.0  # Hz
+    # The corner QPs' solver: 'daqp' (dual active set, exact, fast on these small dense QPs) or
+    # 'osqp' (ADMM, to osqp_eps_*); the centralised QP is always OSQP's, the reference.
+    qp_solver: str = "daqp"
     osqp_eps_abs: float = 1e-4
     osqp_eps_rel: float = 1e-4
     osqp_max_iter: int = 400
@@ -73,8 +76,12 @@ class DmpcParams:
             raise ValueError(f"terminal must be 'lqr' or 'none', got {self.terminal!r}")
         if self.mode not in ("distributed", "centralised"):
             raise ValueError(f"mode must be 'distributed' or 'centralised', got {self.mode!r}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
 
 
+#: The corner QPs' solvers (the FMU's ``qp_solver`` Integer: 0 osqp, 1 daqp).
+QP_SOLVERS = ("osqp", "daqp")
 _POS, _NONNEG, _COUNT = Rule(POSITIVE), Rule(NON_NEGATIVE), Rule(Bounds(1.0), integer=True)
 #: The checks of the numeric :class:`DmpcParams` fields (its flags and names are checked apart).
 MPC_RULES = {
