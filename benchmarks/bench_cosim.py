@@ -5,6 +5,7 @@ run`` runs it (Gauss-Seidel at 1 ms, the default recording), in three kinds of w
 interleaved in rounds so that machine load affects all alike:
 
 - ``compiled``: the FMUs of build/ssp/IwmEv.ssp with their kernels compiled (the default);
+- ``osqp``: the same with the DMPC's corner QPs on OSQP (``controller.qp_solver=0``);
 - ``plain``: the same build with ``IWM_COSIM_PURE=1`` (every FMU runs plain Python);
 - ``floor``: the same SSD, master and recording with every FMU replaced by a *mirror*: a
   trivial pythonfmu FMU on the same slave base, declaring the same variables (names, types, units,
@@ -12,7 +13,8 @@ interleaved in rounds so that machine load affects all alike:
   layer, the slave base's get/set.
 
 Marginal cost per macro step = wall time of macro steps 500..2500 / 2000 (start-up and the first
-steps excluded). Real-time factor = 1 ms / marginal cost. ``python -m benchmarks.bench_cosim
+steps excluded). Real-time factor = 1 ms / marginal cost. Targets (issue 26): compiled at most 2x
+the floor, and at least 2.5x faster than real time. ``python -m benchmarks.bench_cosim
 --per-unit`` adds one timed run of each of compiled and floor with every unit's push, step and
 pull timed (where the time above the floor goes).
 """
@@ -101,7 +103,7 @@ def _timed(unit, totals: dict) -> None:
         setattr(unit, phase, timed)
 
 
-def worker(ssp: str, per_unit: bool = False) -> None:
+def worker(ssp: str, per_unit: bool = False, overrides: tuple = ()) -> None:
     """Run the DMPC variant on const_20 and print the marginal wall time per macro step (JSON);
     ``per_unit``: also each unit's push, step and pull per macro step (the timers add to both)."""
     from orchestrator.core.observer import Observer
@@ -110,7 +112,8 @@ def worker(ssp: str, per_unit: bool = False) -> None:
 
     stamps, totals = {}, {}
 
-    with prepared(ssp, variant="SystemStructure", scenario="const_20", stop_time=LAST * H) as prep:
+    options = dict(variant="SystemStructure", scenario="const_20", stop_time=LAST * H, overrides=overrides)
+    with prepared(ssp, **options) as prep:
 
         def progress(k, n, t):
             if k in (FIRST, LAST):
@@ -133,7 +136,8 @@ def _measure(kind: str, ssp: Path, per_unit: bool = False):
     env = {k: v for k, v in os.environ.items() if k != "IWM_COSIM_PURE"}
     if kind == "plain":
         env["IWM_COSIM_PURE"] = "1"
-    code = f"import benchmarks.bench_cosim as b; b.worker({str(ssp)!r}, {per_unit!r})"
+    overrides = ("controller.qp_solver=0",) if kind == "osqp" else ()
+    code = f"import benchmarks.bench_cosim as b; b.worker({str(ssp)!r}, {per_unit!r}, {overrides!r})"
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{kind} worker failed: {proc.stderr[-2000:]}")
@@ -162,7 +166,7 @@ def main(rounds: int = ROUNDS, per_unit: bool = False) -> dict[str, float]:
     with tempfile.TemporaryDirectory(prefix="iwm_bench_cosim_") as tmp:
         mirror = _mirror_ssp(Path(tmp))
         _measure("compiled", SSP)  # kernels loaded (or compiled) once before timing
-        samples: dict[str, list[float]] = {"compiled": [], "plain": [], "floor": []}
+        samples: dict[str, list[float]] = {"compiled": [], "osqp": [], "plain": [], "floor": []}
         for _ in range(rounds):
             for kind in samples:
                 samples[kind].append(_measure(kind, mirror if kind == "floor" else SSP))
@@ -171,12 +175,15 @@ def main(rounds: int = ROUNDS, per_unit: bool = False) -> dict[str, float]:
     med = {k: statistics.median(v) for k, v in samples.items()}
     print(f"DMPC variant (10 instances), const_20, 1 ms macro steps; median of {rounds} interleaved rounds")
     for kind, label in (("plain", "plain Python (IWM_COSIM_PURE=1)"), ("compiled", "compiled"),
+                        ("osqp", "compiled, corner QPs on OSQP"),
                         ("floor", "FMI call floor (mirror FMUs)")):  # fmt: skip
         print(
             f"  {label:34s} {med[kind] * 1e3:7.3f} ms per macro step   real-time factor {H / med[kind]:5.2f}"
         )
     print(f"  plain / compiled:  x{med['plain'] / med['compiled']:.2f}")
-    print(f"  compiled / floor:  x{med['compiled'] / med['floor']:.2f}")
+    print(f"  compiled / floor:  x{med['compiled'] / med['floor']:.2f}   (target <= 2)")
+    print(f"  OSQP / DAQP corner QPs:  x{med['osqp'] / med['compiled']:.2f}")
+    print(f"  compiled real-time factor {H / med['compiled']:.2f}   (target >= 2.5)")
     return med
 
 

@@ -135,7 +135,9 @@ def test_no_nan_comes_out_for_extreme_inputs(name):
 
 
 def test_forced_qp_failure_gives_the_safe_action_and_counts(trajectory):
-    run = init(FmuRunner(built_fmu("DmpcController"), "failing"), integers={"qp_max_iter": 1})
+    # OSQP stopped after one iteration: DAQP (the default) solves exactly, with no limit to force
+    integers = {"qp_solver": 0, "qp_max_iter": 1}
+    run = init(FmuRunner(built_fmu("DmpcController"), "failing"), integers=integers)
     try:
         got = drive(run, trajectory[:20])
         failures = run.fmu.getInteger([run.vr["qp_failures"]])[0]

@@ -14,8 +14,7 @@ What this module does with it (docs/model.md has the reasoning):
   with the paper's weights, plus an optional LQR terminal cost;
 - disturbances held over the horizon at their measured values; the UEF modelled as a negative
   stiffness ``k_e`` about the measured point (:func:`with_uef_stiffness`);
-- one QP per corner (DAQP by default, or OSQP; set up once, warm-started, updated with new
-  vectors); the corners
+- one QP per corner (DAQP, or OSQP; set up once, warm-started, updated with new vectors); the corners
   coordinate by a relaxed Jacobi exchange of their plans (cooperative DMPC: each corner minimises
   the global cost over its own input sequence, the others' plans held), with a monotonicity
   safeguard; its fixed point is the centralised optimum;
@@ -267,6 +266,8 @@ class DmpcController:
         self._central_qp: SoftQp | None = None
         self._lookahead: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.reset()
+        # the configured mode's QPs now, not in the first control period (a real-time host's)
+        self._corners() if params.mode == "distributed" else self._central()
 
     # -- state ----------------------------------------------------------------------------------
     def reset(self):

@@ -87,6 +87,7 @@ class IwmSlave(Fmi2Slave):
     default_start: float = 0.0
     default_stop: float = 1.0
     default_step: float = 1e-3
+    warm_up: bool = True  # one throw-away step in exit_initialization (:meth:`_warm_up`)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -343,6 +344,31 @@ class IwmSlave(Fmi2Slave):
             self.fail(f"invalid parameters: {type(exc).__name__}: {exc}")
         self._initialized = True
         self._stale = True
+        self._warm_up()
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time)
+
+    def _warm_up(self) -> None:
+        """Take one step and undo it through the FMU state, so that the first step's one-time
+        work (loading the compiled kernels, the solvers' set-up: 10-70 ms here) is done in
+        initialization, not in the first fmi2DoStep, which a real-time host has a deadline for.
+        Its log messages are dropped and a failure in it is forgotten: the real step reports."""
+        if self.failure is not None or not self.warm_up:
+            return
+        state = self._get_fmu_state()
+        if state.error is not None:  # cannot be undone: no warm-up (the failure is forgotten)
+            self.failure = None
+            return
+        logged, warned = len(self.log_queue), set(self._warned)
+        try:
+            self.step(getattr(self, "_start_time", self.default_start), self.default_step)
+        except Exception:  # noqa: BLE001, S110 - the real first step reports it
+            pass
+        finally:
+            del self.log_queue[logged:]
+            self._warned = warned
+            self._set_fmu_state(state)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.failure is None:

@@ -43,6 +43,9 @@ _SPEC_ARGS = {
     "algorithm": "algorithm",
     "coupling": "coupling",
     "interval": "interval",
+    "realtime": "realtime",
+    "realtime_strict": "realtime_strict",
+    "stream": "stream",
 }
 
 
@@ -81,6 +84,9 @@ def rerun_command(record: dict) -> str:
         words += ["--record", ",".join(spec["signals"])]
     if spec.get("interval") is not None:
         words += ["--interval", repr(spec["interval"])]
+    # --realtime, --realtime-strict and --stream are left out: pacing and streaming change no
+    # number of a run (the same recording and metrics, bit for bit), and a repeat need not wait
+    # for the wall clock nor send to a receiver that may be gone
     return shlex.join(words)
 
 
@@ -127,6 +133,16 @@ def cmd_run(args) -> int:
         print(f"wrote {out}/ (metrics.json, recording.parquet, recording.csv, traces.png)", file=sys.stderr)
     if result.window_note:
         say("run")(result.window_note)
+    if result.realtime is not None:
+        from orchestrator.core.realtime import summary_line
+
+        print(f"{PROG} run: {summary_line(result.realtime)}", file=sys.stderr)
+    if result.stream is not None:
+        s = result.stream
+        print(
+            f"{PROG} run: streamed {s['sent']} datagrams to {s['url']} ({s['errors']} send errors)",
+            file=sys.stderr,
+        )
     if code == 130:
         t = getattr(result.exception, "time", None)
         at = f" at t={t:.6g} s" if t is not None else ""

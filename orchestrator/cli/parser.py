@@ -139,6 +139,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", metavar="DIR", help="write recording (Parquet, CSV), metrics JSON and PNG traces here"
     )
+    p.add_argument(
+        "--realtime",
+        nargs="?",
+        const=1.0,
+        type=c.positive_float,
+        metavar="FACTOR",
+        help="pace the run against the wall clock: FACTOR simulated seconds per wall-clock second "
+        "(default 1 = the wall clock, 2 = twice as fast); a step that falls behind is counted, the "
+        "run goes on",
+    )
+    p.add_argument(
+        "--realtime-strict",
+        action="store_true",
+        help="with --realtime: a step that ends after its wall-clock deadline fails the run (exit 1)",
+    )
+    p.add_argument(
+        "--stream",
+        metavar="udp://HOST:PORT",
+        help="send every recorded sample as one JSON datagram to HOST:PORT (a name, an IPv4 address "
+        "or [IPv6]) while the run goes; nobody listening changes nothing",
+    )
 
     p = command(
         "compare",

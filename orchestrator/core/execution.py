@@ -422,13 +422,15 @@ class Execution:
         observer=None,
         progress: Callable[[int, int, float], None] | None = None,
         progress_every: int | None = None,
+        pacer=None,
     ) -> int:
         """Initialize (if not yet) and step to ``stop_time``; returns the macro steps taken.
 
         ``observer`` (an :class:`orchestrator.core.observer.Observer`) samples at the start and every
         recording interval; ``progress(k, n, t)`` is called every ``progress_every`` steps
-        (default: 1 % of the run). Raises :class:`SimulationError` on failure; what was recorded
-        until then stays in the observer.
+        (default: 1 % of the run); ``pacer`` (an :class:`orchestrator.core.realtime.Pacer`) holds
+        each step back to the wall clock, its schedule anchored after the first sample. Raises
+        :class:`SimulationError` on failure; what was recorded until then stays in the observer.
         """
         n_steps = self.steps_for(stop_time)
         if observer is not None:
@@ -438,12 +440,18 @@ class Execution:
             observer.sample(self.start_time)
         every = progress_every or max(1, n_steps // 100)
         rec = observer.every if observer is not None else 0
+        if pacer is not None:
+            pacer.start(self.start_time, self.step_size, n_steps)
         with interrupts.stepping():
             for k in range(n_steps):
                 interrupts.check()
+                if pacer is not None:
+                    pacer.wait(k)
                 self.macro_step(n_steps)
                 if rec and (k + 1) % rec == 0:
                     observer.sample(self.time)
+                if pacer is not None:
+                    pacer.done(k)
                 if progress is not None and ((k + 1) % every == 0 or k + 1 == n_steps):
                     progress(k + 1, n_steps, self.time)
         return n_steps

@@ -42,12 +42,25 @@ class Observer:
             every connected or Real output.
         interval: recording interval in s, a whole number of macro steps (default: the step).
         default: the callable giving the default signals.
+        sinks: objects told of every sample as it is taken (a live stream,
+            :class:`orchestrator.core.stream.UdpStream`): ``sink.begin(names, units)`` when the
+            signals are resolved (it may refuse them with a :class:`UserError`), then
+            ``sink.sample(t, row)`` after each sample (``row``: the values in :attr:`signals`'
+            order, a float array the sink must not change or keep).
     """
 
-    def __init__(self, signals: list[str] | None = None, *, interval: float | None = None, default=None):
+    def __init__(
+        self,
+        signals: list[str] | None = None,
+        *,
+        interval: float | None = None,
+        default=None,
+        sinks=(),
+    ):
         self.signals = list(signals) if signals is not None else None
         self.interval = interval
         self.default = default
+        self.sinks = list(sinks)
         self.every = 1
         self.units: dict[str, str] = {}
         self._groups: list = []
@@ -101,6 +114,8 @@ class Observer:
         )
         self._execution = execution
         self._rows, self._times = [], []
+        for sink in self.sinks:
+            sink.begin(list(self.signals), [self.units[s] for s in self.signals])
 
     def sample(self, t: float) -> None:
         """Record the current values (after initialization). A connected output is taken from
@@ -132,6 +147,8 @@ class Observer:
             row[at] = buf.values
         self._rows.append(row)
         self._times.append(t)
+        for sink in self.sinks:
+            sink.sample(t, row)
 
     def to_dataframe(self) -> pd.DataFrame:
         """What was recorded so far (also after a failure)."""

@@ -17,7 +17,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Mapping
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar
@@ -29,8 +29,10 @@ from orchestrator.core.jsonio import jsonable
 from orchestrator.core.manipulator import SetValues, parse_assignment
 from orchestrator.core.observer import Observer, analysis_window
 from orchestrator.core.provenance import provenance
+from orchestrator.core.realtime import Pacer, check_factor
 from orchestrator.core.ssp.parameter_sets import scenario_binding
 from orchestrator.core.ssp.read import SspArchive, open_ssp, read_system
+from orchestrator.core.stream import UdpStream, parse_url
 
 if TYPE_CHECKING:  # pandas costs 0.4 s to import: only where a DataFrame is made or read
     import pandas as pd
@@ -57,6 +59,15 @@ class RunSpec:
         interval: recording interval in s (default the macro step).
         multiples: component -> step multiple (kept as sorted ``(component, multiple)`` pairs).
         batched: ``False`` uses per-variable get/set (benchmark only).
+        realtime: pace the run at this many simulated seconds per wall-clock second (1: the
+            wall clock; :class:`~orchestrator.core.realtime.Pacer`); ``None`` runs flat out.
+        realtime_strict: a step that ends after its wall-clock deadline fails the run (only
+            with ``realtime``).
+        stream: ``udp://HOST:PORT``: send every recorded sample there as it is taken
+            (:mod:`orchestrator.core.stream`).
+
+    Pacing and streaming change no number of a run: its recording and metrics are the same with
+    them or without (``realtime_strict`` may stop it early, as a failed simulation).
     """
 
     ssp: str | Path | None = None
@@ -70,6 +81,9 @@ class RunSpec:
     interval: float | None = None
     multiples: Mapping[str, int] | tuple[tuple[str, int], ...] | None = None
     batched: bool = True
+    realtime: float | None = None
+    realtime_strict: bool = False
+    stream: str | None = None
 
     scenario_component: ClassVar[str | None] = None  # the component a scenario's parameters set
     sweep_axes: ClassVar[tuple[str, ...]] = ("scenario",)  # fields a sweep may list, outermost first
@@ -106,6 +120,14 @@ class RunSpec:
             put("multiples", tuple(sorted(dict(self.multiples).items())))
         if not isinstance(self.batched, bool):
             raise UserError(f"batched: expected true or false, got {self.batched!r}")
+        if self.realtime is not None:
+            put("realtime", check_factor(self.realtime))
+        if not isinstance(self.realtime_strict, bool):
+            raise UserError(f"realtime_strict: expected true or false, got {self.realtime_strict!r}")
+        if self.realtime_strict and self.realtime is None:
+            raise UserError("realtime_strict (--realtime-strict) needs realtime (--realtime FACTOR)")
+        if self.stream is not None:
+            parse_url(self.stream)
 
     def replace(self, **changes) -> RunSpec:
         """A copy with ``changes`` (checked again); an unknown field is a :class:`TypeError`."""
@@ -224,7 +246,11 @@ class RunResult:
     ``window`` (s) is what the metrics were computed over, ``scenario_window`` the scenario's RMS
     window, and ``window_note`` says why the two differ (a run shorter than the scenario; no
     metrics at all when it ends before the window opens), else ``None``. The spec's fields are
-    the result's attributes too (``result.overrides``, and a study's own, e.g. ``result.emc``)."""
+    the result's attributes too (``result.overrides``, and a study's own, e.g. ``result.emc``),
+    but for ``realtime`` and ``stream``, which are what the pacing and the stream did
+    (:meth:`~orchestrator.core.realtime.Pacer.stats`,
+    :meth:`~orchestrator.core.stream.UdpStream.stats`; ``None`` when not used): the spec's
+    own are ``result.spec.realtime`` and ``result.spec.stream``."""
 
     status: str
     recording: pd.DataFrame
@@ -244,6 +270,8 @@ class RunResult:
     scenario_window: tuple[float, float] | None = None
     window_note: str | None = None
     provenance: dict = field(default_factory=dict)  # :func:`orchestrator.core.provenance.provenance`
+    realtime: dict | None = None  # Pacer.stats() of a paced run
+    stream: dict | None = None  # UdpStream.stats() of a streamed run
 
     def __getattr__(self, name: str):
         spec = self.__dict__.get("spec")  # absent while unpickling
@@ -268,6 +296,8 @@ class RunResult:
             "scenario_window": self.scenario_window,
             "window_note": self.window_note,
             "order": self.order,
+            "realtime": self.realtime,
+            "stream": self.stream,
             "provenance": self.provenance,
         }
         if self.error:
@@ -295,13 +325,20 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
             was recorded.
     """
     spec = spec.resolved()
-    with prepared(spec) as prep:
+    # the stream's socket opens (its host resolved) before any FMU is instantiated (prepared()
+    # only reads and checks), and is closed whatever happens
+    with (
+        prepared(spec) as prep,
+        UdpStream(spec.stream) if spec.stream is not None else nullcontext() as stream,
+    ):
         ex, scen, stop_time = prep.execution, prep.scenario, prep.stop_time
         observer = Observer(
             list(spec.signals) if spec.signals is not None else None,
             interval=spec.interval,
             default=spec.default_signals,
+            sinks=[stream] if stream is not None else (),
         )
+        pacer = Pacer(spec.realtime, spec.realtime_strict) if spec.realtime is not None else None
         record = provenance(spec, prep, step_size=ex.step_size)
         error, exc = None, None
         start = time.perf_counter()
@@ -309,7 +346,7 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
         if phase is not None:
             phase(f"starting {len(ex.system.components)} FMU instances")
         try:
-            ex.run(stop_time, observer=observer, progress=progress)
+            ex.run(stop_time, observer=observer, progress=progress, pacer=pacer)
             status = "ok"
         except SimulationError as e:
             status, error, exc = "failed", str(e), e
@@ -342,6 +379,8 @@ def simulate(spec: RunSpec, *, progress: Callable[[int, int, float], None] | Non
             scenario_window=tuple(scen.analysis_window()) if scen is not None else None,
             window_note=note,
             provenance=record,
+            realtime=pacer.stats() if pacer is not None else None,
+            stream=stream.stats() if stream is not None else None,
         )
         if status == "interrupted":
             raise RunInterrupted(result)

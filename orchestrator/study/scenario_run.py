@@ -146,8 +146,8 @@ def run(
 ) -> RunResult:
     """Run one scenario of one SSP variant: ``ScenarioRun(ssp, **options)`` (its fields, all
     keyword arguments: ``variant``, ``scenario``, ``overrides``, ``stop_time``, ``step_size``,
-    ``algorithm``, ``emc``, ``coupling``, ``signals``, ``interval``, ``multiples``, ``batched``;
-    an unknown one is a :class:`TypeError`) run by
+    ``algorithm``, ``emc``, ``coupling``, ``signals``, ``interval``, ``multiples``, ``batched``,
+    ``realtime``, ``realtime_strict``, ``stream``; an unknown one is a :class:`TypeError`) run by
     :func:`orchestrator.core.simulation.simulate`.
 
     Args:
