@@ -29,6 +29,7 @@ def main(seconds: float = 60.0, variant: str = "Dmpc") -> dict:
     load = os.getloadavg()
     cmd = [sys.executable, "-m", "orchestrator.cli", "run", str(SSP), "--variant", variant]
     cmd += ["--scenario", "const_20", "--stop-time", repr(seconds), "--realtime", "1", "--json"]
+    cmd += ["--set", f"vehicle.road_length={20.0 * seconds + 100.0!r}"]  # 20 m/s for the whole run
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"paced run failed ({proc.returncode}): {proc.stderr[-2000:]}")

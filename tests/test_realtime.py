@@ -519,7 +519,8 @@ README = (ROOT / "README.md").read_text()
 def test_the_readme_s_summary_line_is_the_one_a_paced_run_prints():
     line = next(x for x in README.splitlines() if x.startswith("iwm-cosim run: real time ×"))
     pattern = (
-        r"real time ×(\S+): (\d+) steps, (\d+) late \(max lateness (\S+) ms\), compute per step median "
+        r"real time ×(\S+): (\d+) steps, (\d+) (?:late|steps? late: the run fell behind) \(max lateness "
+        r"(\S+) ms\), compute per step median "
         r"(\S+) ms, p99 (\S+) ms, max (\S+) ms \(p99 (\d+) % of the step\), achieved ×(\S+)$"
     )
     factor, steps, late, lateness, med, p99, mx, frac, achieved = map(
