@@ -34,7 +34,7 @@ __all__ = ["FMUS", "SLAVE_LAYER", "FmuSpec", "build_fmu", "build_all", "bundle_n
 
 HERE = Path(__file__).resolve().parent
 # numba (and its llvmlite) compile the physics; without them the FMUs run as plain Python (slower)
-REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\ndaqp>=0.11\nnumba>=0.60\nllvmlite>=0.43\n"
+REQUIREMENTS = "numpy>=1.26\nscipy>=1.11\nosqp>=1.0\ndaqp>=0.11,<0.12\nnumba>=0.60\nllvmlite>=0.43\n"
 # fmus/slaves modules every slave needs (base.py imports the others), bundled into every FMU
 SLAVE_LAYER = ("base", "description", "state", "units", "variables")
 

@@ -51,7 +51,7 @@ def test_a_corner_qp_on_daqp_is_the_qp_osqp_solves_to_its_tight_tolerance():
         dense.resume(), tight.resume()
         (xd, _), (xt, _) = dense.solve(q, c), tight.solve(q, c)
         worst = max(worst, float(np.max(np.abs(xd - xt))))
-        active += bool(np.any(dense._lam[n:] != 0.0))  # a soft row or the box is active
+        active += bool(np.any(dense._lam[n:] != 0.0))  # a soft row or a slack bound is active
         assert np.all(np.abs(xd) <= bound)
     assert worst <= 1e-5  # measured 8e-7 (in units of the normalised force, |ũ| ≤ 10)
     assert active > 100
@@ -127,3 +127,46 @@ def test_the_coupled_system_on_daqp_gives_the_metrics_of_osqp_within_0_2_points(
     for key in ("bva_rms", "sd_rms", "tdl_rms", "roll_rms", "pitch_rms", "re_rms"):
         points = 100 * abs(on["daqp"].metrics[key] - on["osqp"].metrics[key]) / passive[key]
         assert points <= 0.2, (key, points)  # measured ≤ 0.03 points
+
+
+def test_failed_daqp_qps_keep_the_plans_are_counted_and_replay_after_a_restore(recorded_states, monkeypatch):
+    from fmus.models import dense_qp
+    from fmus.slaves.state import dump_state, load_state
+
+    monkeypatch.setattr(dense_qp, "DAQP_ITER_LIMIT", 2)  # two active-set changes: many QPs fail
+    ctrl = vehicle_controller(DmpcParams(sd_max=0.004))
+    for x0, w in recorded_states[:25]:
+        ctrl.solve(x0, w)
+    assert ctrl.qp_failures > 0
+    copy = load_state(dump_state(ctrl))
+    kept = 0
+    for x0, w in recorded_states[25:60]:
+        before = ctrl.plan.copy()
+        a, b = ctrl.solve(x0, w), copy.solve(x0, w)
+        assert np.array_equal(a.plan, b.plan) and (a.failures, a.qp_iterations) == (
+            b.failures,
+            b.qp_iterations,
+        )
+        if a.failures == 4 * a.iterations:  # every QP failed: the shifted plan, the safe action
+            shifted = np.zeros_like(before)
+            for i in range(0, len(before), 10):
+                shifted[i : i + 9] = before[i + 1 : i + 10]
+            np.testing.assert_array_equal(ctrl.plan, shifted)
+            kept += bool(np.any(before != 0.0))
+    assert ctrl.qp_failures == copy.qp_failures
+    assert kept > 0  # periods where every QP failed and a plan of forces was kept
+
+
+@pytest.mark.parametrize("solver", QP_SOLVERS)
+def test_a_period_whose_data_overflow_gives_the_safe_action_and_counts(solver):
+    ctrl = vehicle_controller(DmpcParams(qp_solver=solver))
+    x0 = np.full(22, 1e-3)
+    ctrl.solve(x0, np.zeros(10))
+    plan = ctrl.plan.copy()
+    sol = ctrl.solve(np.full(22, 1e306), np.zeros(10))  # finite, but the QP data overflow
+    assert sol.failures == 4 and ctrl.qp_failures == 4
+    assert np.all(np.isfinite(sol.plan)) and np.all(np.abs(sol.plan) <= ctrl.params.u_max)
+    expected = np.zeros_like(plan)
+    for i in range(0, len(plan), 10):
+        expected[i : i + 9] = plan[i + 1 : i + 10]
+    np.testing.assert_array_equal(ctrl.plan, expected)

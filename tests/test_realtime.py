@@ -10,14 +10,12 @@ from __future__ import annotations
 import json
 import math
 import re
-import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +23,12 @@ import pytest
 from conftest import SSP_DIR
 from conftest import cli as _cli
 from conftest import one_json as _one_json
+from fixtures.user_controller import controller_variant, edited_skyhook
 
 from orchestrator.core import interrupts, realtime
 from orchestrator.core.errors import SimulationError, UserError
 from orchestrator.core.observer import read_recording
+from orchestrator.core.provenance import portable, rerun_spec
 from orchestrator.core.realtime import Pacer
 from orchestrator.core.simulation import simulate
 from orchestrator.core.stream import MAX_DATAGRAM, UdpStream, parse_url
@@ -230,6 +230,7 @@ def test_a_datagram_reads_back_exactly_with_non_finite_values_as_null():
             stream.sample(0.2, np.array([math.inf, 5e-324, -0.0]))
             assert stream.stats() == {
                 "url": f"udp://127.0.0.1:{port}",
+                "address": f"127.0.0.1:{port}",
                 "sent": 2,
                 "errors": 0,
                 "bytes": stream.bytes,
@@ -293,40 +294,21 @@ _SLEEP = """        if self.sleep_s > 0 and current_time >= self.sleep_from - 1e
 """
 
 
-def _controller_source() -> str:
-    text = (ROOT / "examples/skyhook/skyhook_controller.py").read_text()
-    text = text.replace("class SkyhookController(Fmi2Slave):", "class SlowController(Fmi2Slave):")
-    registers = """        self.sleep_s, self.sleep_from = 0.0, 0.0
+_REGISTERS = """        self.sleep_s, self.sleep_from = 0.0, 0.0
         self.register_variable(Real("sleep_s", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="sleep per step [s]"))
         self.register_variable(Real("sleep_from", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="sleeping from [s]"))
 """
-    text = text.replace("        inputs = list(BODY)", registers + "        inputs = list(BODY)", 1)
-    head = "    def do_step(self, current_time, step_size):\n"
-    assert head in text and "sleep_from" in text
-    return text.replace(head, head + _SLEEP, 1)
 
 
 @pytest.fixture(scope="module")
 def slow(tmp_path_factory) -> Path:
     """The SSP as a folder with a variant ``Slow``: PID's wiring around the slow controller."""
-    base = tmp_path_factory.mktemp("slow")
-    folder = base / "ssp"
-    with zipfile.ZipFile(SSP_DIR / "IwmEv.ssp") as zf:
-        zf.extractall(folder)
-    script = base / "slow_controller.py"
-    script.write_text(_controller_source())
-    subprocess.run(
-        [str(BIN / "pythonfmu"), "build", "-f", str(script), "-d", str(folder / "resources")],
-        check=True,
-        capture_output=True,
+    source = edited_skyhook("SlowController", _REGISTERS, _SLEEP)
+    return controller_variant(
+        SSP_DIR / "IwmEv.ssp", tmp_path_factory.mktemp("slow"), "SlowController", "Slow", source
     )
-    shutil.copy(ROOT / "examples/skyhook/SkyhookController.ssv", folder / "resources/parameters/")
-    ssd = (folder / "Pid.ssd").read_text()
-    ssd = ssd.replace('name="Pid"', 'name="Slow"').replace("PidController.fmu", "SlowController.fmu")
-    (folder / "Slow.ssd").write_text(ssd.replace("PidController.ssv", "SkyhookController.ssv"))
-    return folder
 
 
 SLOW = ["--variant", "Slow", "--scenario", "const_20", "--set", "controller.sleep_s=0.003"]
@@ -393,9 +375,18 @@ def test_a_paced_stream_sends_every_sample_in_order_with_the_recording_s_values(
     assert result.status == "ok", result.error
     df = result.recording
     assert len(df) == 301 and len(df.columns) >= 20
-    assert result.stream == {"url": url, "sent": 301, "errors": 0, "bytes": sum(map(len, got))}
+    expected = {"url": url, "address": f"127.0.0.1:{port}", "sent": 301, "errors": 0}
+    assert result.stream == expected | {"bytes": sum(map(len, got))}
     assert result.summary()["stream"] == result.stream and result.spec.stream == url
     _check_stream(_datagrams(got), df)
+    # pacing and streaming change no number: the same recording and metrics as a flat-out run,
+    # which is also what the record repeats
+    plain = simulate(ScenarioRun(ssp=ssp, variant="Pid", scenario="const_20", stop_time=0.3))
+    assert plain.recording.equals(df) and plain.metrics == result.metrics
+    again = rerun_spec(result.provenance, ScenarioRun)
+    assert (again.realtime, again.realtime_strict, again.stream) == (None, False, None)
+    assert result.provenance["spec"]["realtime"] == 1.0
+    assert "stream" not in portable(result.provenance)["spec"]
 
 
 def test_a_stream_with_a_longer_interval_sends_one_datagram_per_interval(capsys, ssp, tmp_path):
@@ -423,7 +414,7 @@ def test_a_stream_with_a_longer_interval_sends_one_datagram_per_interval(capsys,
     df = read_recording(out / "recording.parquet")
     assert len(df) == 300 // 10 + 1
     _check_stream(_datagrams(got), df)
-    assert f"streamed 31 datagrams to {url} (0 send errors)" in err
+    assert f"streamed 31 datagrams to {url} (127.0.0.1:{port}; 0 send errors)" in err
     assert json.loads((out / "metrics.json").read_text())["realtime"] is None
 
 
@@ -467,11 +458,14 @@ def test_bad_realtime_and_stream_options_are_bad_input(capsys, ssp, argv, named)
 _STEPS: dict = {}  # slave class -> the times its (patched) step ran at
 
 
-def _slave_run(cls, warm: bool, steps: int = 60):
+def _slave_run(cls, warm: bool, steps: int = 60, setup=None):
     """``steps`` steps of slave ``cls`` (no FMI around it) with varying inputs: its Real outputs
-    per step, how often ``step`` ran in initialization, and its log."""
+    per step, how often ``step`` ran in initialization, and its log. ``setup(slave)`` runs first
+    (e.g. sets parameters)."""
     s = cls(instance_name="x")
     s.warm_up = warm
+    if setup is not None:
+        setup(s)
     calls = _STEPS[cls]
     calls.clear()
     ins = [v for v in s.declared.values() if v.causality == "input" and v.kind == "Real"]
@@ -490,8 +484,19 @@ def _slave_run(cls, warm: bool, steps: int = 60):
     return np.array(rows), in_init, list(s.log_queue)
 
 
-@pytest.mark.parametrize("name", ["DmpcController", "PidController", "VehicleRoad", "PmsmUef", "DpccDrive"])
-def test_the_warm_up_step_in_initialization_is_undone_bit_for_bit(name, monkeypatch):
+_SETUPS = {
+    "qp_solver=0": lambda s: setattr(s, "qp_solver", 0),
+    "centralised": lambda s: setattr(s, "centralised", True),
+    "unpicklable": lambda s: setattr(s, "lock", threading.Lock()),  # no state: no warm-up
+}
+
+
+@pytest.mark.parametrize(
+    "name, setup",
+    [(n, None) for n in ("DmpcController", "PidController", "VehicleRoad", "PmsmUef", "DpccDrive")]
+    + [("DmpcController", k) for k in _SETUPS],
+)
+def test_the_warm_up_step_in_initialization_is_undone_bit_for_bit(name, setup, monkeypatch):
     import importlib
 
     module = {"DmpcController": "dmpc_controller", "PidController": "pid_controller",
@@ -505,9 +510,10 @@ def test_the_warm_up_step_in_initialization_is_undone_bit_for_bit(name, monkeypa
         return step(self, t, h)
 
     monkeypatch.setattr(cls, "step", counted)
-    warm, warm_calls, warm_log = _slave_run(cls, True)
-    cold, cold_calls, cold_log = _slave_run(cls, False)
-    assert (warm_calls, cold_calls) == (1, 0)  # the warm-up ran once, in initialization
+    warm, warm_calls, warm_log = _slave_run(cls, True, setup=_SETUPS.get(setup))
+    cold, cold_calls, cold_log = _slave_run(cls, False, setup=_SETUPS.get(setup))
+    # the warm-up ran once, in initialization; not where the state cannot be taken, silently
+    assert (warm_calls, cold_calls) == (0 if setup == "unpicklable" else 1, 0)
     assert np.array_equal(warm, cold) and np.any(warm != warm[0])  # the same outputs, bit for bit
     assert [m.msg for m in warm_log] == [m.msg for m in cold_log]  # its messages dropped
 
@@ -535,6 +541,13 @@ def test_the_readme_s_summary_line_is_the_one_a_paced_run_prints():
     assert frac == pytest.approx(100 * p99 / (1e3 * H / factor), abs=0.5)  # consistent in itself
 
 
+def _udp_bound(port: int) -> bool:
+    """A UDP socket of this machine is bound to 127.0.0.1:``port`` (Linux's /proc/net/udp)."""
+    rows = Path("/proc/net/udp").read_text().splitlines()[1:]
+    return any(r.split()[1] == f"0100007F:{port:04X}" for r in rows)
+
+
+@pytest.mark.skipif(not Path("/proc/net/udp").exists(), reason="reads Linux's /proc/net/udp")
 def test_the_readme_s_stream_receiver_follows_a_run(ssp, tmp_path):
     code = README.split("<!-- stream-receiver -->\n```python\n", 1)[1].split(
         "```\n<!-- /stream-receiver -->"
@@ -548,7 +561,9 @@ def test_the_readme_s_stream_receiver_follows_a_run(ssp, tmp_path):
     script.write_text(code.replace("5005", str(port)))
     receiver = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
     try:
-        time.sleep(1.0)  # the receiver's socket is bound before the run sends
+        deadline = time.monotonic() + 60.0  # the receiver's socket is bound before the run sends
+        while not _udp_bound(port) and time.monotonic() < deadline and receiver.poll() is None:
+            time.sleep(0.05)
         run = subprocess.run(
             [sys.executable, "-m", "orchestrator.cli", "run", ssp, *BASE, "--stop-time", "0.05",
              "--stream", f"udp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
@@ -563,3 +578,15 @@ def test_the_readme_s_stream_receiver_follows_a_run(ssp, tmp_path):
     assert [int(x[0]) for x in lines] == list(range(len(df))) == list(range(51))
     assert [float(x[1]) for x in lines] == list(df.index)
     assert [float(x[2]) for x in lines] == list(df["vehicle.az"])
+
+
+def test_a_name_with_an_ipv4_and_an_ipv6_address_streams_to_the_ipv4_one(monkeypatch):
+    def both(host, port, type=0):  # ::1 first, as a dual-stack resolver answers for localhost
+        return [
+            (socket.AF_INET6, socket.SOCK_DGRAM, 17, "", ("::1", port, 0, 0)),
+            (socket.AF_INET, socket.SOCK_DGRAM, 17, "", ("127.0.0.1", port)),
+        ]
+
+    monkeypatch.setattr(socket, "getaddrinfo", both)
+    with UdpStream("udp://localhost:9") as stream:
+        assert stream.stats()["address"] == "127.0.0.1:9"

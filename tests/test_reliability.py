@@ -8,7 +8,6 @@ import json
 import math
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -19,6 +18,7 @@ from pathlib import Path
 import pytest
 from conftest import SSP_DIR
 from fixtures import sspkit as kit
+from fixtures.user_controller import controller_variant, edited_skyhook
 from test_hostile_inputs import _ssd
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,44 +37,21 @@ _SWITCH = """        if current_time >= self.fail_at - 1e-9 and self.fail_mode:
 """
 
 
-def _controller_source() -> str:
-    text = (ROOT / "examples/skyhook/skyhook_controller.py").read_text()
-    text = text.replace(
-        "from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real",
-        ("from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real"),
-    )
-    text = text.replace("class SkyhookController(Fmi2Slave):", "class FailingController(Fmi2Slave):")
-    registers = """        self.fail_mode, self.fail_at = 0, 0.0
+_REGISTERS = """        self.fail_mode, self.fail_at = 0, 0.0
         self.register_variable(Integer("fail_mode", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed, description="failure switch"))
         self.register_variable(Real("fail_at", causality=Fmi2Causality.parameter,
                                     variability=Fmi2Variability.fixed, description="failure time [s]"))
 """
-    text = text.replace("        inputs = list(BODY)", registers + "        inputs = list(BODY)", 1)
-    head = "    def do_step(self, current_time, step_size):\n"
-    assert head in text and "Integer" in text
-    return text.replace(head, head + _SWITCH, 1)
 
 
 @pytest.fixture(scope="module")
 def failing(tmp_path_factory) -> Path:
     """The SSP as a folder with a variant ``Failing``: PID's wiring around the failing controller."""
-    base = tmp_path_factory.mktemp("failing")
-    folder = base / "ssp"
-    with zipfile.ZipFile(SSP_DIR / "IwmEv.ssp") as zf:
-        zf.extractall(folder)
-    script = base / "failing_controller.py"
-    script.write_text(_controller_source())
-    subprocess.run(
-        [str(BIN / "pythonfmu"), "build", "-f", str(script), "-d", str(folder / "resources")],
-        check=True,
-        capture_output=True,
+    source = edited_skyhook("FailingController", _REGISTERS, _SWITCH, integer=True)
+    return controller_variant(
+        SSP_DIR / "IwmEv.ssp", tmp_path_factory.mktemp("failing"), "FailingController", "Failing", source
     )
-    shutil.copy(ROOT / "examples/skyhook/SkyhookController.ssv", folder / "resources/parameters/")
-    ssd = (folder / "Pid.ssd").read_text()
-    ssd = ssd.replace('name="Pid"', 'name="Failing"').replace("PidController.fmu", "FailingController.fmu")
-    (folder / "Failing.ssd").write_text(ssd.replace("PidController.ssv", "SkyhookController.ssv"))
-    return folder
 
 
 def _start(args: list, tmp: Path, **env) -> subprocess.Popen:

@@ -6,7 +6,8 @@ OSQP (ADMM) needs tens of iterations to reach 1e-4; DAQP solves it exactly (to i
 tolerance 1e-6), warm-started from the previous active set in a few iterations, in about a
 microsecond of C, so what remains is the call itself (``python -m benchmarks dmpc``).
 
-The data layout is :class:`~fmus.models.qp.SoftQp`'s, so the coordination fills both alike:
+The data layout is :class:`~fmus.models.qp.SoftQp`'s (:func:`~fmus.models.qp.soft_vectors`), so
+the coordination fills both alike:
 ``x = [ũ (nu), s (n_slack)]``, simple bounds ``|ũ| ≤ ū`` on the first ``nu`` variables, then the
 rows ``G ũ − E s ≤ 1 − c``, ``G ũ + E s ≥ −1 − c`` and ``s ≥ 0`` (DAQP's simple bounds cover a
 leading block of the variables only, so the slack bounds are rows).
@@ -18,23 +19,21 @@ with; a restored solver is set up anew and resumes from the same set, so it cont
 
 from __future__ import annotations
 
-import math
-
 import daqp
 import numpy as np
 
 from .mpc import DmpcParams
+from .qp import SoftRows, soft_vectors
 
 __all__ = ["DenseQp", "DAQP_ITER_LIMIT", "DAQP_PRIMAL_TOL"]
 
-INF = 1e30  # OSQP's and DAQP's infinity: the two layouts share their bound vectors
 DAQP_PRIMAL_TOL = 1e-6  # DAQP's default: constraint violation accepted, normalised units
 DAQP_ITER_LIMIT = 1000  # active-set changes; a warm-started corner QP needs a handful
 _ACTIVE, _LOWER = 1, 2  # DAQP's sense bits
 _LIVE = ("model",)  # the DAQP workspace: never pickled
 
 
-class DenseQp:
+class DenseQp(SoftRows):
     """One DAQP problem over ``[ũ (nu), s (n_con)]``: cost ½ũᵀHũ + qᵀũ + ½ρ₂|s|² + ρ₁Σs,
     box ``|ũ| ≤ ū``, soft rows ``|G ũ + c| ≤ 1 + s_k`` (row blocks of N per slack), ``s ≥ 0``.
     The interface is :class:`~fmus.models.qp.SoftQp`'s."""
@@ -52,13 +51,7 @@ class DenseQp:
         a = np.vstack(
             [np.hstack([g, -e]), np.hstack([g, e]), np.hstack([np.zeros((n_slack, nu)), np.eye(n_slack)])]
         )
-        self.q = np.concatenate([np.zeros(nu), np.full(n_slack, params.soft_linear)])
-        self.l = np.concatenate(
-            [np.full(nu, -bound), np.full(self.nrow, -INF), np.zeros(self.nrow), np.zeros(n_slack)]
-        )
-        self.u = np.concatenate(
-            [np.full(nu, bound), np.zeros(self.nrow), np.full(self.nrow, INF), np.full(n_slack, INF)]
-        )
+        self.q, self.l, self.u = soft_vectors(nu, self.nrow, n_slack, bound, params)
         self._setup_data = (np.ascontiguousarray(hh), np.ascontiguousarray(a))
         self.run_time = 0.0  # s, DAQP's own solve time summed (benchmarks only; never an output)
         self._sense = np.zeros(len(self.u), dtype=np.int32)  # the active set the next period starts from
@@ -101,25 +94,6 @@ class DenseQp:
         self.__dict__.update(state)
         self._make_solver()
 
-    def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
-        """Keep the data vectors in the given (contiguous) arrays from now on (as SoftQp's)."""
-        for row, own in ((q, self.q), (l, self.l), (u, self.u)):
-            row[:] = own
-        self.q, self.l, self.u = q, l, u
-
-    def solve(self, q: np.ndarray, c: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """Solve with linear term ``q`` and soft-row offsets ``c``; ``(ũ, iterations)``, ``ũ`` None
-        if DAQP did not solve (then the next solve starts from an empty active set)."""
-        nu, nr = self.nu, self.nrow
-        self.q[:nu] = q
-        np.subtract(1.0, c, out=self.u[nu : nu + nr])
-        np.subtract(-1.0, c, out=self.l[nu + nr : nu + 2 * nr])
-        x, iters = self.solve_prepared()
-        if x is not None and not math.isfinite(x[:nu].sum()):
-            self.restart()
-            x = None
-        return (None if x is None else x[:nu].clip(-self.bound, self.bound)), iters
-
     def restart(self) -> None:
         """Forget the active set: the next solve starts from none active."""
         self._lam = None
@@ -131,7 +105,9 @@ class DenseQp:
         set forgotten) if DAQP did not solve. The caller checks x[:nu] is finite (else
         :meth:`restart`) and clips it to the box."""
         model = self.model
-        model.update(f=self.q, bupper=self.u, blower=self.l)
+        if model.update(f=self.q, bupper=self.u, blower=self.l) < 0:  # data DAQP refuses
+            self.restart()
+            return None, 0
         x, _, flag, info = model.solve()
         self.run_time += info["solve_time"]
         if flag <= 0:

@@ -267,7 +267,7 @@ class DmpcController:
         self._lookahead: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.reset()
         # the configured mode's QPs now, not in the first control period (a real-time host's)
-        self._corners() if params.mode == "distributed" else self._central()
+        (self._corners if params.mode == "distributed" else self._central)()
 
     # -- state ----------------------------------------------------------------------------------
     def reset(self):
@@ -324,15 +324,16 @@ class DmpcController:
         :meth:`CoupledSystem.full`, ``F_u`` already shifted by the UEF linearisation).
 
         ``mode`` and ``iterations`` (coordination iterations) override the parameters for this
-        call. Updates the stored plan (used to warm-start and as the safe action) and returns it.
-        """
+        call. Updates the stored plan (used to warm-start and as the safe action) and returns it."""
         mode = mode or self.params.mode
         if mode not in ("centralised", "distributed"):
             raise ValueError(f"mode must be 'distributed' or 'centralised', got {mode!r}")
         pb = self.problem
         g, z0, free = pb.period_data(x0, w)  # once: both solvers and the result's cost use them
         start = self._shifted()
-        if mode == "centralised":
+        if not (np.isfinite(g).all() and np.isfinite(z0).all()):  # overflowed: no QP may see it
+            sol, self._diag, self.qp_failures = start, (0, 0.0, 0, pb.M), self.qp_failures + pb.M
+        elif mode == "centralised":
             sol = self._solve_centralised(g, z0, start)
         else:
             sol = self._solve_distributed(g, z0, free, start, iterations or int(self.params.coord_iterations))

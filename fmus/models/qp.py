@@ -19,7 +19,7 @@ import scipy.sparse as sp
 
 from .mpc import DmpcParams
 
-__all__ = ["SoftQp", "osqp_settings", "CHECK_TERMINATION"]
+__all__ = ["SoftRows", "SoftQp", "osqp_settings", "soft_vectors", "CHECK_TERMINATION", "INF"]
 
 _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 _OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum comparisons per solve
@@ -28,6 +28,42 @@ _OK_VALUES = frozenset(int(s) for s in _OK)  # int membership: no enum compariso
 _INTERRUPTED = int(osqp.SolverStatus.OSQP_SIGINT)
 CHECK_TERMINATION = 1
 _LIVE = ("solver", "_core", "_info", "_sol")  # the OSQP workspace and views of it: never pickled
+INF = 1e30  # OSQP's infinity (OSQP_INFTY), DAQP's too: a bound at or beyond it is none
+
+
+def soft_vectors(nu: int, nrow: int, n_slack: int, bound: float, params: DmpcParams):
+    """``(q, l, u)`` of a soft-constrained QP over ``[ũ (nu), s (n_slack)]`` before a period's
+    data: rows ``ũ`` (box ``±bound``), ``G ũ − E s ≤ 1 − c``, ``G ũ + E s ≥ −1 − c``, ``s ≥ 0``."""
+    q = np.concatenate([np.zeros(nu), np.full(n_slack, params.soft_linear)])
+    l = np.concatenate([np.full(nu, -bound), np.full(nrow, -INF), np.zeros(nrow), np.zeros(n_slack)])
+    u = np.concatenate([np.full(nu, bound), np.zeros(nrow), np.full(nrow, INF), np.full(n_slack, INF)])
+    return q, l, u
+
+
+class SoftRows:
+    """What the OSQP and the DAQP QP share: the data vectors of :func:`soft_vectors` (``q``,
+    ``l``, ``u``; ``nu``, ``nrow``, ``bound`` set by the subclass), filled per solve or kept in
+    the coordination's arrays; the subclass solves (``solve_prepared``, ``restart``)."""
+
+    def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """Keep the data vectors in the given (contiguous) arrays from now on, e.g. rows of the
+        coordination's stacked arrays, which :func:`_coord_inputs` fills for every corner at once."""
+        for row, own in ((q, self.q), (l, self.l), (u, self.u)):
+            row[:] = own
+        self.q, self.l, self.u = q, l, u
+
+    def solve(self, q: np.ndarray, c: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Solve with linear term ``q`` and soft-row offsets ``c``; ``(ũ, iterations)``, ``ũ`` None
+        if the solver did not solve (then it restarts)."""
+        nu, nr = self.nu, self.nrow
+        self.q[:nu] = q
+        np.subtract(1.0, c, out=self.u[nu : nu + nr])
+        np.subtract(-1.0, c, out=self.l[nu + nr : nu + 2 * nr])
+        x, iters = self.solve_prepared()
+        if x is not None and not math.isfinite(x[:nu].sum()):
+            self.restart()
+            x = None
+        return (None if x is None else x[:nu].clip(-self.bound, self.bound)), iters
 
 
 def osqp_settings(params: DmpcParams) -> dict:
@@ -46,7 +82,7 @@ def osqp_settings(params: DmpcParams) -> dict:
     )
 
 
-class SoftQp:
+class SoftQp(SoftRows):
     """One OSQP problem over ``[ũ (nu), s (n_con)]``: cost ½ũᵀHũ + qᵀũ + ½ρ₂|s|² + ρ₁Σs,
     box ``|ũ| ≤ ū``, soft rows ``|G ũ + c| ≤ 1 + s_k`` (row blocks of N per slack), ``s ≥ 0``."""
 
@@ -66,14 +102,7 @@ class SoftQp:
             ]
         ).tocsc()
         p = sp.block_diag([sp.csc_matrix(np.triu(h)), params.soft_quadratic * sp.eye(n_slack)]).tocsc()
-        self.q = np.concatenate([np.zeros(nu), np.full(n_slack, params.soft_linear)])
-        inf = osqp.OSQP().constant("OSQP_INFTY")  # OSQP's own infinity: no clipping needed later
-        self.l = np.concatenate(
-            [np.full(nu, -bound), np.full(self.nrow, -inf), np.zeros(self.nrow), np.zeros(n_slack)]
-        )
-        self.u = np.concatenate(
-            [np.full(nu, bound), np.zeros(self.nrow), np.full(self.nrow, inf), np.full(n_slack, inf)]
-        )
+        self.q, self.l, self.u = soft_vectors(nu, self.nrow, n_slack, bound, params)
         self._setup_data = (p, self.q.copy(), a, self.l.copy(), self.u.copy(), osqp_settings(params))
         self.run_time = 0.0  # s, OSQP's own solve time summed (benchmarks only; never an output)
         self._solved = False  # a solution exists to warm-start from
@@ -133,26 +162,6 @@ class SoftQp:
         self._make_solver()  # the same setup as the original's, then its current step size
         if rho != self._rho():
             self.solver._solver.update_rho(rho)
-
-    def attach(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
-        """Keep the data vectors in the given (contiguous) arrays from now on, e.g. rows of the
-        coordination's stacked arrays, which :func:`_coord_inputs` fills for every corner at once."""
-        for row, own in ((q, self.q), (l, self.l), (u, self.u)):
-            row[:] = own
-        self.q, self.l, self.u = q, l, u
-
-    def solve(self, q: np.ndarray, c: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """Solve with linear term ``q`` and soft-row offsets ``c``; ``(ũ, iterations)``, ``ũ`` None
-        if OSQP did not solve (then its primal restarts from zero, its duals are kept)."""
-        nu, nr = self.nu, self.nrow
-        self.q[:nu] = q
-        np.subtract(1.0, c, out=self.u[nu : nu + nr])
-        np.subtract(-1.0, c, out=self.l[nu + nr : nu + 2 * nr])
-        x, iters = self.solve_prepared()
-        if x is not None and not math.isfinite(x[:nu].sum()):
-            self.restart()
-            x = None
-        return (None if x is None else x[:nu].clip(-self.bound, self.bound)), iters
 
     def restart(self) -> None:
         """Restart the primal from zero, keep the duals (re-growing them is what ADMM is slow at)."""

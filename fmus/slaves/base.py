@@ -356,11 +356,12 @@ class IwmSlave(Fmi2Slave):
         Its log messages are dropped and a failure in it is forgotten: the real step reports."""
         if self.failure is not None or not self.warm_up:
             return
-        state = self._get_fmu_state()
-        if state.error is not None:  # cannot be undone: no warm-up (the failure is forgotten)
-            self.failure = None
-            return
         logged, warned = len(self.log_queue), set(self._warned)
+        state = self._get_fmu_state()
+        if state.error is not None:  # cannot be undone: no warm-up, and no failure nor message
+            self.failure = None
+            del self.log_queue[logged:]
+            return
         try:
             self.step(getattr(self, "_start_time", self.default_start), self.default_step)
         except Exception:  # noqa: BLE001, S110 - the real first step reports it

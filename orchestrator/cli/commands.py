@@ -140,7 +140,8 @@ def cmd_run(args) -> int:
     if result.stream is not None:
         s = result.stream
         print(
-            f"{PROG} run: streamed {s['sent']} datagrams to {s['url']} ({s['errors']} send errors)",
+            f"{PROG} run: streamed {s['sent']} datagrams to {s['url']} ({s['address']}; "
+            f"{s['errors']} send errors)",
             file=sys.stderr,
         )
     if code == 130:

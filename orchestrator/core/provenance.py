@@ -57,6 +57,11 @@ def tool_versions() -> dict:
     return out
 
 
+#: RunSpec fields that say how a run was watched, not what it computes (pacing, streaming): a
+#: record keeps them, a repeat (:func:`rerun_spec`) and an export (:func:`portable`) do not.
+WATCH_FIELDS = ("realtime", "realtime_strict", "stream")
+
+
 def provenance(spec, prep, *, step_size: float) -> dict:
     """The record of one run of ``spec`` as :func:`~orchestrator.core.simulation.prepared` set it
     up (``prep``), JSON-ready: ``spec`` (every field, with the SSP's absolute path and the stop
@@ -90,7 +95,8 @@ def portable(record: dict) -> dict:
     folder and at any commit of one release (the SSP by name and hash, not by path; the tool's
     version, not the interpreter's or the commit), so that exporting the same case twice gives
     the same bytes and an archive that is shared shows no local path."""
-    spec = dict(record["spec"], ssp=Path(record["spec"]["ssp"]).name)
+    spec = {k: v for k, v in record["spec"].items() if k not in WATCH_FIELDS}
+    spec["ssp"] = Path(spec["ssp"]).name
     keep = ("ssp_sha256", "variant", "variant_name", "controller", "components", "tool", "version")
     return {"spec": spec, **{k: record[k] for k in keep if k in record}}
 
@@ -99,11 +105,12 @@ def rerun_spec(record: dict, spec_class, *, check: bool = True):
     """The ``spec_class`` instance that repeats the run a result's ``provenance`` describes
     (``record`` is that provenance, or a summary holding it). Raises :class:`UserError` when it
     is neither, names a field ``spec_class`` does not have, or (``check``) when the SSP at the
-    recorded path is no longer the one recorded (its hash differs)."""
+    recorded path is no longer the one recorded (its hash differs). The repeat is neither paced
+    nor streamed (:data:`WATCH_FIELDS`): the same numbers, without the wait."""
     record = record.get("provenance", record) if isinstance(record, dict) else None
     if not isinstance(record, dict) or not isinstance(record.get("spec"), dict):
         raise UserError("not a result's record: no provenance.spec object in it")
-    fields = dict(record["spec"])
+    fields = {k: v for k, v in record["spec"].items() if k not in WATCH_FIELDS}  # flat out, unheard
     known = {f.name for f in dataclasses.fields(spec_class)}
     unknown = sorted(set(fields) - known)
     if unknown:

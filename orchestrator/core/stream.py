@@ -73,11 +73,17 @@ class UdpStream:
         host, port = parse_url(url)
         self.url = url
         try:
-            family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+            found = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
         except (OSError, UnicodeError) as exc:
             raise UserError(f"--stream {url!r}: cannot resolve host {host!r}: {exc}") from None
+        # IPv4 first where a name has both (``localhost``: a receiver bound to 127.0.0.1 is the
+        # usual one, and ::1 would reach nobody without a send error)
+        family, kind, proto, _, address = min(found, key=lambda a: a[0] != socket.AF_INET)
         self._address = address
-        self._sock = socket.socket(family, kind, proto)
+        try:
+            self._sock = socket.socket(family, kind, proto)
+        except OSError as exc:
+            raise UserError(f"--stream {url!r}: cannot open a UDP socket to {address[0]}: {exc}") from None
         self._sock.setblocking(False)
         self.sent = self.errors = self.bytes = 0
         self._seq = 0
@@ -123,8 +129,15 @@ class UdpStream:
         self.bytes += len(data)
 
     def stats(self) -> dict:
-        """``{"url", "sent", "errors", "bytes"}``: datagrams sent, sends that failed, bytes sent."""
-        return {"url": self.url, "sent": self.sent, "errors": self.errors, "bytes": self.bytes}
+        """``{"url", "address", "sent", "errors", "bytes"}``: the address sent to (``host:port``),
+        datagrams sent, sends that failed, bytes sent."""
+        return {
+            "url": self.url,
+            "address": f"{self._address[0]}:{self._address[1]}",
+            "sent": self.sent,
+            "errors": self.errors,
+            "bytes": self.bytes,
+        }
 
     def close(self) -> None:
         self._sock.close()
