@@ -542,12 +542,12 @@ def test_the_readme_s_summary_line_is_the_one_a_paced_run_prints():
 
 
 def _udp_bound(port: int) -> bool:
-    """A UDP socket of this machine is bound to 127.0.0.1:``port`` (Linux's /proc/net/udp)."""
+    """A UDP socket of this machine is bound to 127.0.0.1:``port`` (Linux's /proc/net/udp: the
+    FMUs are linux64, so every test of a run runs on Linux)."""
     rows = Path("/proc/net/udp").read_text().splitlines()[1:]
     return any(r.split()[1] == f"0100007F:{port:04X}" for r in rows)
 
 
-@pytest.mark.skipif(not Path("/proc/net/udp").exists(), reason="reads Linux's /proc/net/udp")
 def test_the_readme_s_stream_receiver_follows_a_run(ssp, tmp_path):
     code = README.split("<!-- stream-receiver -->\n```python\n", 1)[1].split(
         "```\n<!-- /stream-receiver -->"

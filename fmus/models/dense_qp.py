@@ -61,8 +61,7 @@ class DenseQp(SoftRows):
     def _make_solver(self) -> None:
         hh, a = self._setup_data
         self.model = daqp.Model()
-        flag = self.model.setup(hh, self.q, a, self.u, self.l, np.zeros(len(self.u), dtype=np.int32))
-        flag = flag[0] if isinstance(flag, tuple) else flag
+        flag, _ = self.model.setup(hh, self.q, a, self.u, self.l, np.zeros(len(self.u), dtype=np.int32))
         if flag < 0:
             raise ValueError(
                 f"DAQP could not set up the QP (exit flag {flag}): is its Hessian positive definite?"
