@@ -1,12 +1,15 @@
-"""iwm-cosim's native FMI layer: compile it, and put it in front of pythonfmu's binary in an FMU.
+"""iwm-cosim's native FMI layer: compile it, and put it in front of pythonfmu's (FMI 2.0) or
+pythonfmu3's (FMI 3.0) binary in an FMU.
 
-pythonfmu 0.7.0's binary leaves the Python C API to the host process, decodes only ``%20`` of the
-resource URI and frees its interpreter state twice at exit. The layer (``*.c`` here, built with
-the system C compiler against fmpy's FMI 2.0 headers) becomes ``binaries/linux64/<id>.so``;
-pythonfmu's binary stays beside it as ``libpythonfmu-export.so``; ``resources/iwm_native/``
-holds ``python.txt`` (the building Python, written by ``pyinfo.py``) and ``pyinfo.py`` itself,
-which the layer runs when ``IWM_COSIM_PYTHON`` names another Python. docs/design.md, section
-"Native layer", says what it does and why.
+pythonfmu 0.7.0's binary and pythonfmu3 0.3.4's leave the Python C API to the host process,
+decode only ``%20`` of the resource location, free their interpreter state twice at exit and drop
+errors unless the host asked for them. The layer (``*.c`` here: ``SOURCES[version]``, built with
+the system C compiler against fmpy's FMI 2.0 or 3.0 headers) becomes the FMU's Linux binary,
+``binaries/linux64/<id>.so`` (FMI 2.0) or ``binaries/x86_64-linux/<id>.so`` (FMI 3.0); the
+runtime's binary stays beside it as ``libpythonfmu-export.so``; ``resources/iwm_native/`` holds
+``python.txt`` (the building Python, written by ``pyinfo.py``) and ``pyinfo.py`` itself, which the
+layer runs when ``IWM_COSIM_PYTHON`` names another Python. docs/design.md, section "Native
+layer", says what it does and why.
 """
 
 from __future__ import annotations
@@ -23,9 +26,12 @@ from pathlib import Path
 __all__ = [
     "SOURCES",
     "BACKEND",
+    "PLATFORMS",
     "PYTHON_ENV",
     "CFLAGS",
+    "FMI_VERSIONS",
     "fmi2_headers",
+    "fmi_headers",
     "compiler",
     "compile_layer",
     "install",
@@ -33,25 +39,45 @@ __all__ = [
 ]
 
 HERE = Path(__file__).resolve().parent
-SOURCES = sorted(HERE.glob("*.c"))
+FMI_VERSIONS = ("2.0", "3.0")
+# The layer's C sources for each FMI version: its functions, and what both versions share
+SOURCES = {
+    "2.0": [HERE / n for n in ("backend.c", "fmi2.c", "python.c", "uri.c")],
+    "3.0": [HERE / n for n in ("backend.c", "fmi3.c", "python.c")],
+}
+HEADERS = [HERE / "native.h"]
 PYINFO = HERE / "pyinfo.py"
-BACKEND = "libpythonfmu-export.so"  # pythonfmu's binary, renamed, next to the layer
+BACKEND = "libpythonfmu-export.so"  # the runtime's binary (pythonfmu's or pythonfmu3's), renamed
 PYTHON_ENV = "IWM_COSIM_PYTHON"
-PLATFORM = "linux64"
-# hidden visibility: only the fmi2 functions (FMI2_Export) leave the library; -Bsymbolic: its own
-# calls never bind to another FMU's same-named functions in a host that loads with RTLD_GLOBAL
+PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}  # the Linux binaries' folder under binaries/
+# hidden visibility: only the fmi2 or fmi3 functions (FMI2_Export, FMI3_Export) leave the library;
+# -Bsymbolic: its own calls never bind to another FMU's same-named functions in a host that loads
+# with RTLD_GLOBAL
 CFLAGS = ["-shared", "-fPIC", "-O2", "-std=gnu11", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 LDFLAGS = ["-Wl,-Bsymbolic", "-ldl", "-lpthread"]
 
 
-def fmi2_headers() -> Path:
-    """The FMI 2.0 headers' folder, from the installed fmpy (not copied into this repository)."""
+def fmi_headers(fmi_version: str = "2.0") -> Path:
+    """The FMI ``fmi_version`` headers' folder, from the installed fmpy (not copied into this
+    repository)."""
     import fmpy
 
+    header = f"fmi{_major(fmi_version)}Functions.h"
     folder = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (folder / "fmi2Functions.h").is_file():
-        raise RuntimeError(f"fmpy {fmpy.__version__} at {folder.parent} has no c-code/fmi2Functions.h")
+    if not (folder / header).is_file():
+        raise RuntimeError(f"fmpy {fmpy.__version__} at {folder.parent} has no c-code/{header}")
     return folder
+
+
+def fmi2_headers() -> Path:
+    """The FMI 2.0 headers' folder, from the installed fmpy (not copied into this repository)."""
+    return fmi_headers("2.0")
+
+
+def _major(fmi_version: str) -> str:
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi_version!r} is not one of {FMI_VERSIONS}")
+    return fmi_version.split(".")[0]
 
 
 def compiler() -> list[str]:
@@ -67,18 +93,21 @@ def compiler() -> list[str]:
     return cc
 
 
-def compile_layer(out: Path, extra_flags: list[str] = ()) -> Path:
-    """Compile the layer into ``out`` (a file named for its sources and flags) and return its path."""
-    cmd = [*compiler(), *CFLAGS, *extra_flags, f"-I{fmi2_headers()}", f"-I{HERE}"]
-    digest = hashlib.sha256(" ".join(cmd).encode())
-    for src in SOURCES + sorted(HERE.glob("*.h")):
-        digest.update(src.read_bytes())
-    target = Path(out) / f"iwm_native_{digest.hexdigest()[:12]}.so"
+def compile_layer(out: Path, extra_flags: list[str] = (), fmi_version: str = "2.0") -> Path:
+    """Compile the FMI ``fmi_version`` layer into ``out`` (a file named for its version, sources
+    and flags) and return its path."""
+    major = _major(fmi_version)  # (a ValueError for a version the layer does not serve)
+    sources = SOURCES[fmi_version]
+    cmd = [*compiler(), *CFLAGS, *extra_flags, f"-I{fmi_headers(fmi_version)}", f"-I{HERE}"]
+    digest = hashlib.sha256(" ".join([fmi_version, *cmd]).encode())
+    for src in sources + HEADERS:
+        digest.update(src.name.encode() + b"\0" + src.read_bytes())
+    target = Path(out) / f"iwm_native_fmi{major}_{digest.hexdigest()[:12]}.so"
     if not target.exists():
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_suffix(f".{os.getpid()}.tmp")
         proc = subprocess.run(
-            [*cmd, "-o", str(tmp), *map(str, SOURCES), *LDFLAGS], capture_output=True, text=True
+            [*cmd, "-o", str(tmp), *map(str, sources), *LDFLAGS], capture_output=True, text=True
         )
         if proc.returncode != 0:
             raise RuntimeError(f"compiling the native FMU layer failed ({' '.join(cmd)}):\n{proc.stderr}")
@@ -93,23 +122,28 @@ def record(python: str = sys.executable) -> str:
 
 
 def install(fmu: Path, layer: Path, python: str = sys.executable) -> None:
-    """Rewrite ``fmu`` in place: ``layer`` as its Linux binary, pythonfmu's binary beside it, and the
-    Python record in ``resources/iwm_native``. Other platforms' binaries are left as pythonfmu made
-    them."""
+    """Rewrite ``fmu`` in place: ``layer`` (compiled for the FMU's FMI version, which its
+    modelDescription.xml gives) as its Linux binary, the runtime's binary beside it, and the Python
+    record in ``resources/iwm_native``. Other platforms' binaries are left as pythonfmu or
+    pythonfmu3 made them."""
     fmu = Path(fmu)
     from fmpy import read_model_description
 
-    ident = read_model_description(str(fmu)).coSimulation.modelIdentifier
+    md = read_model_description(str(fmu))
+    if md.fmiVersion not in PLATFORMS:
+        raise RuntimeError(f"{fmu}: FMI {md.fmiVersion}, not one of the native layer's {FMI_VERSIONS}")
+    if md.coSimulation is None:
+        raise RuntimeError(f"{fmu}: not a co-simulation FMU (the native layer serves co-simulation only)")
+    ident, platform = md.coSimulation.modelIdentifier, PLATFORMS[md.fmiVersion]
+    runtime = "pythonfmu's" if md.fmiVersion == "2.0" else "pythonfmu3's"
     with zipfile.ZipFile(fmu) as zf:
         entries = {info.filename: (info, zf.read(info)) for info in zf.infolist()}
-    binary = f"binaries/{PLATFORM}/{ident}.so"
+    binary = f"binaries/{platform}/{ident}.so"
     if binary not in entries:
-        raise RuntimeError(
-            f"{fmu}: no {binary} (pythonfmu's Linux binary) to put the native layer in front of"
-        )
+        raise RuntimeError(f"{fmu}: no {binary} ({runtime} Linux binary) to put the native layer in front of")
     info, data = entries.pop(binary)
     added = {
-        f"binaries/{PLATFORM}/{BACKEND}": data,
+        f"binaries/{platform}/{BACKEND}": data,
         binary: Path(layer).read_bytes(),
         "resources/iwm_native/pyinfo.py": PYINFO.read_bytes(),
         "resources/iwm_native/python.txt": record(python).encode("utf-8", "surrogateescape"),

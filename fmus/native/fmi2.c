@@ -6,9 +6,6 @@
 
 #include <dlfcn.h>
 #include <errno.h>
-#include <fcntl.h>
-#include <libgen.h>
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,7 +15,7 @@
 
 #include "fmi2Functions.h"
 
-#define BACKEND_FILE "libpythonfmu-export.so"
+#define WHAT "pythonfmu's binary"
 
 #define BACKEND(X) \
     X(GetTypesPlatform) X(GetVersion) X(SetDebugLogging) X(Instantiate) X(FreeInstance) \
@@ -31,25 +28,16 @@
 
 #define FIELD(name) fmi2##name##TYPE *name;
 typedef struct {
-    void *lib;
     BACKEND(FIELD)
-    void (*finalize)(void); /* pythonfmu's exit-time destructor, exported */
 } Backend;
 static Backend be;
-
-#define MAX_CATEGORIES 16
 
 typedef struct {
     fmi2Component inner;
     int fd; /* the resources folder held open when the backend is given /proc/self/fd/N */
     fmi2CallbackFunctions host, relay; /* the host's callbacks; the backend's, logging via relay() */
-    int logging_on;                    /* what the host asked for */
-    char *categories[MAX_CATEGORIES];  /* the host's fmi2SetDebugLogging categories (none: all) */
-    size_t ncategories;
+    IwmLogging logging;                /* what the host asked for */
 } Instance;
-
-static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static int live; /* instances of this FMU in the process */
 
 static void report(const fmi2CallbackFunctions *cb, fmi2String name, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
@@ -66,14 +54,6 @@ static void report(const fmi2CallbackFunctions *cb, fmi2String name, const char 
         fprintf(stderr, "%s: %s\n", name ? name : "fmi2Instantiate", msg);
 }
 
-static int wanted(const Instance *inst, fmi2Status status, fmi2String category) {
-    if (status >= fmi2Warning && status <= fmi2Fatal) return 1;
-    if (!inst->logging_on) return 0;
-    for (size_t k = 0; k < inst->ncategories; ++k)
-        if (category && !strcmp(category, inst->categories[k])) return 1;
-    return inst->ncategories == 0;
-}
-
 /* pythonfmu's binary drops every message, errors too, while debug logging is off (or outside
    the categories set), so a host that did not ask for logging would never learn why a call
    failed. The backend therefore always logs everything, to this relay, which passes on warnings
@@ -83,86 +63,22 @@ static int wanted(const Instance *inst, fmi2Status status, fmi2String category) 
 static void relay(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                   fmi2String text, ...) {
     Instance *inst = env;
-    if (!inst->host.logger || !wanted(inst, status, category)) return;
+    if (!inst->host.logger || !iwm_logging_wanted(&inst->logging, status, category)) return;
     inst->host.logger(inst->host.componentEnvironment, name ? name : "", status, category ? category : "", "%s",
                       text ? text : "");
 }
 
-static void forget_categories(Instance *inst) {
-    for (size_t k = 0; k < inst->ncategories; ++k) free(inst->categories[k]);
-    inst->ncategories = 0;
-}
-
-/* Paths that pythonfmu reads correctly: valid UTF-8 (it makes a Python str of it) without "%20"
-   or "file://" (which it still rewrites). */
-static int backend_can_read(const char *path) {
-    if (strstr(path, "%20") || strstr(path, "file://")) return 0;
-    for (const unsigned char *c = (const unsigned char *)path; *c;) {
-        int extra = *c < 0x80 ? 0 : (*c & 0xE0) == 0xC0 ? 1 : (*c & 0xF0) == 0xE0 ? 2 : (*c & 0xF8) == 0xF0 ? 3 : -1;
-        if (extra < 0 || (extra == 1 && *c < 0xC2)) return 0;
-        ++c;
-        for (int k = 0; k < extra; ++k, ++c)
-            if ((*c & 0xC0) != 0x80) return 0;
-    }
-    return 1;
-}
-
-/* pythonfmu's binary, from this binary's own folder (dladdr of a static function: never an
-   interposed symbol of another FMU). */
-static int load_backend(char *msg, size_t size) {
-    if (be.lib) return 0;
+/* pythonfmu's binary (backend.c loads it from this binary's own folder); NULL once it has every
+   function, else the first one it lacks. */
+static const char *resolve(void *lib) {
     Backend loaded = {0};
-    Dl_info info;
-    if (!dladdr((void *)&load_backend, &info) || !info.dli_fname) {
-        snprintf(msg, size, "cannot tell where this FMU binary is (dladdr failed)");
-        return 1;
-    }
-    char *self = strdup(info.dli_fname);
-    if (!self) return snprintf(msg, size, "out of memory"), 1;
-    size_t n = strlen(self) + sizeof BACKEND_FILE + 2;
-    char *path = malloc(n);
-    if (!path) return free(self), snprintf(msg, size, "out of memory"), 1;
-    snprintf(path, n, "%s/%s", dirname(self), BACKEND_FILE);
-    free(self);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        snprintf(msg, size, "cannot load pythonfmu's binary %s: %s", path, dlerror());
-        free(path);
-        return 1;
-    }
     const char *missing = NULL;
 #define LOAD(name) \
     if (!(loaded.name = (fmi2##name##TYPE *)dlsym(lib, "fmi2" #name))) missing = "fmi2" #name;
     BACKEND(LOAD)
-    loaded.finalize = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
-    if (missing) {
-        snprintf(msg, size, "pythonfmu's binary %s has no %s", path, missing);
-        dlclose(lib);
-        free(path);
-        return 1;
-    }
-    free(path);
-    loaded.lib = lib;
-    be = loaded; /* only a complete backend is ever used */
-    return 0;
+    if (!missing) be = loaded; /* only a complete backend is ever used */
+    return missing;
 }
-
-/* pythonfmu 0.7.0 frees its Python-state object in two exit-time destructors, the second time
-   freed memory (an abort at exit). Emptying it whenever no instance is left, and at exit before
-   either destructor runs, makes both no-ops. Exit handlers run in the reverse order of their
-   registration, and pythonfmu registers its static destructor when it is loaded: so at_exit is
-   registered after the backend is loaded, to run before it. */
-static void instance_gone(void) {
-    pthread_mutex_lock(&lock);
-    if (--live == 0 && be.finalize) be.finalize();
-    pthread_mutex_unlock(&lock);
-}
-
-static void at_exit(void) {
-    if (be.finalize) be.finalize();
-}
-
-static void register_at_exit(void) { atexit(at_exit); }
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean logging) {
@@ -187,15 +103,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         free(path);
         return NULL;
     }
-    static pthread_once_t once = PTHREAD_ONCE_INIT;
-    pthread_mutex_lock(&lock);
-    int failed = load_backend(msg, sizeof msg);
-    if (!failed) {
-        pthread_once(&once, register_at_exit);
-        ++live;
-    }
-    pthread_mutex_unlock(&lock);
-    if (failed) {
+    if (iwm_backend_enter(WHAT, resolve, msg, sizeof msg) != 0) {
         report(cb, name, "%s", msg);
         free(path);
         return NULL;
@@ -204,26 +112,18 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     if (!inst) {
         report(cb, name, "out of memory");
         free(path);
-        instance_gone();
+        iwm_backend_leave();
         return NULL;
     }
     /* pythonfmu reads the location as "file://" + path with only %20 decoded, so it gets the
        decoded path, or, for a path that it would misread, the same folder by descriptor. */
     char by_fd[64];
-    const char *given = path;
-    inst->fd = -1;
     if (cb) inst->host = *cb;
     inst->relay = inst->host;
     inst->relay.logger = relay;
     inst->relay.componentEnvironment = inst;
-    inst->logging_on = logging == fmi2True;
-    if (!backend_can_read(path)) {
-        inst->fd = open(path, O_PATH | O_DIRECTORY | O_CLOEXEC);
-        if (inst->fd >= 0) {
-            snprintf(by_fd, sizeof by_fd, "/proc/self/fd/%d", inst->fd);
-            given = by_fd;
-        }
-    }
+    inst->logging.on = logging == fmi2True;
+    const char *given = iwm_backend_path(path, by_fd, sizeof by_fd, &inst->fd);
     inst->inner = be.Instantiate(name, type, guid, given, &inst->relay, visible, fmi2True);
     free(path);
     if (!inst->inner) {
@@ -233,7 +133,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                IWM_PYTHON_ENV);
         if (inst->fd >= 0) close(inst->fd);
         free(inst);
-        instance_gone();
+        iwm_backend_leave();
         return NULL;
     }
     return inst;
@@ -244,9 +144,9 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!inst) return;
     be.FreeInstance(inst->inner);
     if (inst->fd >= 0) close(inst->fd);
-    forget_categories(inst);
+    iwm_logging_clear(&inst->logging);
     free(inst);
-    instance_gone();
+    iwm_backend_leave();
 }
 
 /* Everything else is forwarded; a NULL instance is an error, as the backend cannot log it. */
@@ -260,20 +160,13 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
     INNER(c);
     Instance *inst = c;
-    if (n > MAX_CATEGORIES || (n > 0 && !categories)) {
-        relay(inst, "", fmi2Error, "logStatusError",
-              "fmi2SetDebugLogging: at most 16 categories, as a non-NULL array, can be set");
+    const char *why = iwm_logging_set(&inst->logging, on == fmi2True, n, categories);
+    if (why) {
+        char text[128];
+        snprintf(text, sizeof text, "fmi2SetDebugLogging: %s", why);
+        relay(inst, "", fmi2Error, "logStatusError", text);
         return fmi2Error;
     }
-    forget_categories(inst);
-    for (size_t k = 0; k < n; ++k) {
-        if (!categories[k] || !(inst->categories[k] = strdup(categories[k]))) {
-            forget_categories(inst);
-            return fmi2Error;
-        }
-        inst->ncategories = k + 1;
-    }
-    inst->logging_on = on == fmi2True;
     return be.SetDebugLogging(inner, fmi2True, 0, NULL); /* the backend logs everything to relay() */
 }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real start,

@@ -218,3 +218,83 @@ int iwm_python_ready(const char *resources, char *msg, size_t size) {
     pthread_mutex_unlock(&lock);
     return rc;
 }
+
+/* The probe of iwm_python_import_slave: the module imported as pythonfmu3 imports it (its folder
+   first on sys.path), the exception's text kept in _why and its traceback printed; sys.path is
+   left as it was (the backend inserts the folder again). */
+static const char PROBE[] =
+    "import sys, traceback\n"
+    "_folder = bytes.fromhex('%s').decode('utf-8', 'surrogateescape')\n"
+    "_why = ''\n"
+    "sys.path.insert(0, _folder)\n"
+    "try:\n"
+    "    __import__(bytes.fromhex('%s').decode('utf-8', 'surrogateescape'))\n"
+    "except BaseException as e:\n"
+    "    traceback.print_exc()\n"
+    "    _why = f'{type(e).__name__}: {e}'\n"
+    "finally:\n"
+    "    sys.path.remove(_folder)\n";
+
+static char *hex_of(const char *s) {
+    char *out = malloc(2 * strlen(s) + 1), *q = out;
+    if (out)
+        for (const unsigned char *c = (const unsigned char *)s; *c; ++c) q += sprintf(q, "%02x", *c);
+    if (out) *q = '\0';
+    return out;
+}
+
+int iwm_python_import_slave(const char *folder, char *msg, size_t size) {
+    void *(*ensure)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
+    void (*release)(void *) = (void (*)(void *))dlsym(RTLD_DEFAULT, "PyGILState_Release");
+    void *(*dict_new)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyDict_New");
+    void *(*dict_get)(void *, const char *) = (void *(*)(void *, const char *))dlsym(RTLD_DEFAULT, "PyDict_GetItemString");
+    void *(*run)(const char *, int, void *, void *, void *) =
+        (void *(*)(const char *, int, void *, void *, void *))dlsym(RTLD_DEFAULT, "PyRun_StringFlags");
+    const char *(*utf8)(void *) = (const char *(*)(void *))dlsym(RTLD_DEFAULT, "PyUnicode_AsUTF8");
+    void (*decref)(void *) = (void (*)(void *))dlsym(RTLD_DEFAULT, "Py_DecRef");
+    void (*print)(void) = (void (*)(void))dlsym(RTLD_DEFAULT, "PyErr_Print");
+    if (!ensure || !release || !dict_new || !dict_get || !run || !utf8 || !decref || !print)
+        return 0; /* (no Python API in sight: the backend will not find it either, and says so) */
+
+    char *file = join(folder, "slavemodule.txt");
+    char *module = file ? read_file(file) : NULL;
+    if (!module || !*module) {
+        fail(msg, size, "the FMU's Python code did not start: %s %s", file ? file : "slavemodule.txt",
+             module ? "is empty" : "cannot be read");
+        free(file);
+        free(module);
+        return 1;
+    }
+    free(file);
+    module[strcspn(module, "\n")] = '\0'; /* its first line, as pythonfmu3 reads it */
+    char *folder_hex = hex_of(folder), *module_hex = hex_of(module);
+    size_t n = sizeof PROBE + (folder_hex ? strlen(folder_hex) : 0) + (module_hex ? strlen(module_hex) : 0);
+    char *code = folder_hex && module_hex ? malloc(n) : NULL;
+    int rc = 0;
+    if (!code) {
+        rc = fail(msg, size, "out of memory");
+    } else {
+        snprintf(code, n, PROBE, folder_hex, module_hex);
+        void *gil = ensure();
+        void *scope = dict_new();
+        void *done = scope ? run(code, 257 /* Py_file_input */, scope, scope, NULL) : NULL;
+        void *why = done ? dict_get(scope, "_why") : NULL; /* (borrowed) */
+        const char *text = why ? utf8(why) : NULL;
+        if (!done) {
+            print(); /* the probe itself failed: its traceback on stderr */
+            rc = fail(msg, size, "the FMU's Python code did not start: probing %s failed (see stderr)", module);
+        } else if (!text) {
+            print();
+        } else if (*text) {
+            rc = fail(msg, size, "the FMU's Python code did not start: importing %s raised %s", module, text);
+        }
+        if (done) decref(done);
+        if (scope) decref(scope);
+        release(gil);
+    }
+    free(code);
+    free(folder_hex);
+    free(module_hex);
+    free(module);
+    return rc;
+}
