@@ -8,14 +8,17 @@ from pathlib import Path
 
 import pytest
 import pythonfmu  # noqa: F401 - the installed one, before any FMU's bundled copy can shadow it
+import pythonfmu3  # noqa: F401 - (likewise for the FMI 3.0 FMUs)
 
 ROOT = Path(__file__).resolve().parents[1]
 FMU_DIR = ROOT / "build" / "fmus"
+FMU3_DIR = FMU_DIR / "fmi3"
 SSP_DIR = ROOT / "build" / "ssp"
 
 
-def built_fmu(name: str) -> Path:
-    path = FMU_DIR / f"{name}.fmu"
+def built_fmu(name: str, fmi_version: str = "2.0") -> Path:
+    """The FMU ``name`` as `make fmus` built it, FMI 2.0 (``build/fmus``) or 3.0 (``build/fmus/fmi3``)."""
+    path = (FMU3_DIR if fmi_version == "3.0" else FMU_DIR) / f"{name}.fmu"
     if not path.exists():
         pytest.fail(f"{path} is missing: run `make fmus` (make test does)")
     return path

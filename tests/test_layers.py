@@ -19,7 +19,15 @@ FORBIDDEN = {
     "orchestrator.core": ("fmus", "orchestrator.study", "orchestrator.cli", "benchmarks", "examples"),
     "orchestrator.study": ("orchestrator.cli", "benchmarks", "examples"),
     "fmus": ("orchestrator", "benchmarks", "examples"),
-    "fmus.models": ("fmus.slaves", "fmus.native", "fmus.build", "fmus.bundle", "pythonfmu", "fmpy"),
+    "fmus.models": (
+        "fmus.slaves",
+        "fmus.native",
+        "fmus.build",
+        "fmus.bundle",
+        "pythonfmu",
+        "pythonfmu3",
+        "fmpy",
+    ),
 }
 
 

@@ -163,3 +163,12 @@ def test_integer_parameters_and_numerical_settings_apply(fmu, unzipdir):
 def test_invalid_parameters_fail_with_a_clear_error(fmu, unzipdir, params, message):
     out = discarded_step_log(FmuRunner(fmu, "bad", unzipdir).init(**params), nan_output="force")
     assert "invalid parameters" in out and message in out
+
+
+@pytest.mark.parametrize("name", ["force", "eps"])
+def test_setting_an_output_is_refused_naming_it(fmu, unzipdir, name):
+    """pythonfmu would give an output an attribute setter (the value would be overwritten at the
+    next read, or not): the slave layer refuses it, as FMI asks."""
+    run = FmuRunner(fmu, "set_out", unzipdir).init()
+    out = discarded_step_log(run, nan_output="force", **{name: 1.0})
+    assert f"output '{name}' cannot be set" in out, out

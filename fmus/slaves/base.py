@@ -28,13 +28,11 @@ from collections.abc import Mapping
 from xml.etree.ElementTree import Element
 
 import numpy as np
-from pythonfmu import Fmi2Slave
-from pythonfmu.enums import Fmi2Causality, Fmi2Status, Fmi2Variability
-from pythonfmu.variables import Boolean, Integer, Real
 
 from ..models import jit
 from ..models.params import Param
 from .description import model_description
+from .fmi import FMI_VERSION, PREFIX, TYPES, VARIABLE, Causality, Slave, Status, Variability, call
 from .state import FmuState, dump_state, load_state
 from .units import UNITS
 from .variables import Var, buffer_property, zero_of
@@ -48,7 +46,7 @@ _STRUCTURE = frozenset(
         "vars", "instance_name", "resources", "visible", "log_queue", "guid", "author", "license",
         "version", "copyright", "modelName", "description", "default_experiment", "declared",
         "_reals", "_buffered", "_outputs", "_fast_get", "_fast_set", "_views", "_inputs_set",
-        "_warned",
+        "_warned", "_real_inputs", "event_indicators", "type_definitions", "units",
     )
 )  # fmt: skip
 
@@ -70,7 +68,7 @@ def parameter_limits(p: Param) -> tuple[float | None, float | None]:
     return None, None
 
 
-class IwmSlave(Fmi2Slave):
+class IwmSlave(Slave):
     """Base slave. Subclasses declare variables in ``__init__`` and implement ``build_model``
     (the model from the parameters), ``update_outputs`` (feedthrough; from
     :meth:`model_for_outputs`) and ``step``.
@@ -91,7 +89,7 @@ class IwmSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        cls = type(self)  # Fmi2Slave.__init__ shadows these class attributes with None
+        cls = type(self)  # the runtime's __init__ shadows these class attributes with None
         self.author, self.license, self.version = cls.author, cls.license, cls.version
         if self.model_name:
             self.modelName = self.model_name
@@ -103,6 +101,7 @@ class IwmSlave(Fmi2Slave):
         self._reals: list | np.ndarray = []  # by value reference; an array once declaring is done
         self._buffered: set[int] = set()  # value references of the buffer's Real inputs/outputs/locals
         self._outputs: set[int] = set()
+        self._real_inputs: set[int] = set()  # what a batched fmi2SetReal may set
         self._fast_get: tuple | None = None  # last batched get: (vrs, indices, any output)
         self._fast_set: tuple | None = None
         self._inputs_set: set[int] = set()  # value references the host has set (its wiring)
@@ -110,6 +109,8 @@ class IwmSlave(Fmi2Slave):
         self._views: dict[tuple, np.ndarray] = {}
         self.model = None
         self._provisional: tuple | None = None  # (parameter values, model) in initialization mode
+        if FMI_VERSION == "3.0":  # FMI 3.0 asks for the independent variable (value reference 0)
+            self.declare("time", "independent", "s", "Simulation time (the end of the last step)")
 
     @property
     def reals(self) -> np.ndarray:
@@ -182,6 +183,8 @@ class IwmSlave(Fmi2Slave):
             self._buffered.add(vr)
             if causality == "output":
                 self._outputs.add(vr)
+            elif causality == "input":
+                self._real_inputs.add(vr)
         else:
             self._reals.append(0.0)
             if causality in ("parameter", "input"):
@@ -200,16 +203,18 @@ class IwmSlave(Fmi2Slave):
             minimum,
             maximum,
         )
-        cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[kind]
-        fmi_var = cls(
+        setter = self._make_setter(name, kind, causality)
+        fmi_var = VARIABLE[kind](
             name,
-            causality=Fmi2Causality[causality],
-            variability=Fmi2Variability[variability],
+            causality=Causality[causality],
+            variability=Variability[variability],
             description=description,
             getter=self._make_getter(name, causality),
-            setter=self._make_setter(name, kind, causality),
+            setter=setter,
         )
         self.register_variable(fmi_var)
+        if setter is None:  # the runtime would make it settable (an attribute setter): refuse
+            fmi_var.setter = self._make_refusal(name, causality)
         var.vr = fmi_var.value_reference
         if var.vr != vr:
             raise RuntimeError(f"variable {name!r}: value reference {var.vr} is not the buffer's {vr}")
@@ -253,6 +258,12 @@ class IwmSlave(Fmi2Slave):
 
         return put
 
+    def _make_refusal(self, name: str, causality: str):
+        def refuse(value):
+            self.fail(f"{causality} '{name}' cannot be set (set to {value!r}): only inputs and parameters")
+
+        return refuse
+
     def declare_parameters(self, params: Mapping[str, Param]) -> None:
         """Declare the FMI parameters of a model's table (:mod:`fmus.models.params`), in its order."""
         for p in params.values():
@@ -282,12 +293,12 @@ class IwmSlave(Fmi2Slave):
         state set later does not bring it back)."""
         if key not in self._warned:
             self._warned.add(key)
-            self.log(message, Fmi2Status.warning)
+            self.log(message, Status.warning)
 
     def fail(self, reason: str):
         """Log ``reason`` as an error and mark this instance failed (the first reason is kept)."""
         message = f"{self.instance_name} ({self.modelName}): {reason}"
-        self.log(message, Fmi2Status.error)
+        self.log(message, Status.error)
         if self.failure is None:
             self.failure = message
 
@@ -337,7 +348,7 @@ class IwmSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         if not jit.COMPILED and not jit.pure_requested() and not getattr(jit._LOG, "iwm_fmi_warned", False):
             jit._LOG.iwm_fmi_warned = True  # once per process, through the FMI logger too
-            self.log(f"compiled physics unavailable: {jit.REASON}", Fmi2Status.warning)
+            self.log(f"compiled physics unavailable: {jit.REASON}", Status.warning)
         try:
             self.setup_model()
         except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
@@ -346,8 +357,11 @@ class IwmSlave(Fmi2Slave):
         self._stale = True
         self._warm_up()
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        # (pythonfmu3 passes only the start time, and only if a host calls it: FMI 3.0 has none)
         self._start_time = float(start_time)
+        if FMI_VERSION == "3.0":
+            self.time = self._start_time
 
     def _warm_up(self) -> None:
         """Take one step and undo it through the FMU state, so that the first step's one-time
@@ -377,9 +391,12 @@ class IwmSlave(Fmi2Slave):
                 self.step(current_time, step_size)
             except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
                 self.fail(f"step at t={current_time!r} s failed: {type(exc).__name__}: {exc}")
+            else:
+                if FMI_VERSION == "3.0":
+                    self.time = current_time + step_size
         self._stale = True
         if self.failure is not None:
-            self.log(f"{self.instance_name}: cannot step: {self.failure}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: cannot step: {self.failure}", Status.error)
             return False
         return True
 
@@ -390,7 +407,7 @@ class IwmSlave(Fmi2Slave):
         same (a master passes the same list every step); else None (the per-variable path)."""
         if cached is not None and cached[0] == vrs:
             return cached
-        wanted = self._buffered - self._outputs if inputs_only else self._buffered
+        wanted = self._real_inputs if inputs_only else self._buffered
         if not all(type(v) is int and v in wanted for v in vrs):
             return None
         if inputs_only:
@@ -406,7 +423,7 @@ class IwmSlave(Fmi2Slave):
             if self.failure is not None:
                 return [math.nan if v in self._outputs else float(self.reals[v]) for v in vrs]
             return self.reals.take(entry[1]).tolist()
-        return self._guarded("GetReal", super().get_real, vrs, failed=[math.nan] * len(vrs))
+        return self._guarded("Get", "Real", vrs, failed=[math.nan] * len(vrs))
 
     def set_real(self, vrs, values):
         entry = self._indices(vrs, self._fast_set, True)
@@ -418,28 +435,33 @@ class IwmSlave(Fmi2Slave):
                 self._stale = True
                 return
         # a non-finite value or a parameter: one variable at a time, with the messages
-        self._guarded("SetReal", super().set_real, vrs, values)
+        self._guarded("Set", "Real", vrs, values)
 
-    def _guarded(self, call: str, method, vrs, *args, failed=None):
-        """``method(vrs, *args)``; an exception in it fails the instance with a message naming
-        ``fmi2<call>`` and the value references, and ``failed`` is returned instead."""
+    def _guarded(self, verb: str, kind: str, vrs, *args, failed=None):
+        """The runtime's get/set of ``kind`` over ``vrs``; an exception in it fails the instance
+        with a message naming the FMI function (``fmi2GetReal``, ``fmi3GetFloat64``) and the value
+        references, and ``failed`` is returned instead."""
         try:
-            return method(vrs, *args)
+            return getattr(Slave, f"{verb.lower()}_{TYPES[kind].lower()}")(self, vrs, *args)
         except Exception as exc:  # noqa: BLE001
-            self.fail(f"fmi2{call}{list(vrs)}: {type(exc).__name__}: {exc}")
+            self.fail(f"{PREFIX}{verb}{TYPES[kind]}{list(vrs)}: {type(exc).__name__}: {exc}")
             return failed
 
     def get_integer(self, vrs):
-        return self._guarded("GetInteger", super().get_integer, vrs, failed=[0] * len(vrs))
+        return self._guarded("Get", "Integer", vrs, failed=[0] * len(vrs))
 
     def set_integer(self, vrs, values):
-        self._guarded("SetInteger", super().set_integer, vrs, values)
+        self._guarded("Set", "Integer", vrs, values)
 
     def get_boolean(self, vrs):
-        return self._guarded("GetBoolean", super().get_boolean, vrs, failed=[False] * len(vrs))
+        return self._guarded("Get", "Boolean", vrs, failed=[False] * len(vrs))
 
     def set_boolean(self, vrs, values):
-        self._guarded("SetBoolean", super().set_boolean, vrs, values)
+        self._guarded("Set", "Boolean", vrs, values)
+
+    if FMI_VERSION == "3.0":  # what pythonfmu3 calls: the same methods
+        get_float64, set_float64 = get_real, set_real
+        get_int32, set_int32 = get_integer, set_integer
 
     # -- FMU state (pythonfmu calls these; none may raise, see the module docstring) ----------------
     def state_signature(self) -> str:
@@ -452,24 +474,25 @@ class IwmSlave(Fmi2Slave):
         try:
             data = dump_state((attrs, self.reals.copy()))
         except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
-            self.fail(f"fmi2GetFMUstate: the state cannot be captured: {type(exc).__name__}: {exc}")
+            self.fail(f"{call('GetFMUstate')}: the state cannot be captured: {type(exc).__name__}: {exc}")
             return FmuState(self.state_signature(), b"", f"capturing failed: {type(exc).__name__}: {exc}")
         return FmuState(self.state_signature(), data)
 
     def _set_fmu_state(self, state) -> None:
         if not isinstance(state, FmuState):
-            self.fail(f"fmi2SetFMUstate: {type(state).__name__} is not a state of this FMU")
+            self.fail(f"{call('SetFMUstate')}: {type(state).__name__} is not a state of this FMU")
             return
         if state.error is not None:
-            self.fail(f"fmi2SetFMUstate: {state.error}")
+            self.fail(f"{call('SetFMUstate')}: {state.error}")
             return
         if state.signature != self.state_signature():
-            self.fail(f"fmi2SetFMUstate: the state is one of another FMU ({state.signature.split('|')[0]})")
+            other = state.signature.split("|")[0]
+            self.fail(f"{call('SetFMUstate')}: the state is one of another FMU ({other})")
             return
         try:
             attrs, reals = load_state(state.data)
         except Exception as exc:  # noqa: BLE001 - reported through the FMI logger
-            self.fail(f"fmi2SetFMUstate: the state cannot be restored: {type(exc).__name__}: {exc}")
+            self.fail(f"{call('SetFMUstate')}: the state cannot be restored: {type(exc).__name__}: {exc}")
             return
         self.reals[:] = reals  # in place: the views onto the buffer stay valid
         # the inputs set in the state's run, with those set here (a cached batched set adds none)

@@ -1,6 +1,9 @@
-"""SI units used by the iwm-cosim FMUs, with their base-unit exponents (FMI 2.0 ``BaseUnit``)."""
+"""SI units used by the iwm-cosim FMUs, with their base-unit exponents (FMI ``BaseUnit``) and the
+display units an FMI 3.0 FMU declares for them (``DisplayUnit``)."""
 
-__all__ = ["UNITS", "base_unit_exponents"]
+import math
+
+__all__ = ["DISPLAY_UNITS", "UNITS", "base_unit_exponents"]
 
 # name: (kg, m, s, A, K, mol, cd, rad)
 UNITS: dict[str, tuple[int, ...]] = {
@@ -46,6 +49,19 @@ UNITS: dict[str, tuple[int, ...]] = {
     "N.m/rad": (1, 2, -2, 0, 0, 0, 0, -1),
     "N/(m.s)": (1, 0, -3, 0, 0, 0, 0, 0),
     "N.m/(rad.s)": (1, 2, -3, 0, 0, 0, 0, -1),
+}
+
+# unit: ((display unit, factor, offset), ...), display value = factor * value + offset: what an
+# engineer reads these quantities in (speeds in km/h, angles in degrees, eccentricity in mm)
+DISPLAY_UNITS: dict[str, tuple[tuple[str, float, float], ...]] = {
+    "m": (("mm", 1e3, 0.0), ("um", 1e6, 0.0)),
+    "m/s": (("km/h", 3.6, 0.0),),
+    "m/s2": (("g", 1 / 9.80665, 0.0),),
+    "rad": (("deg", 180 / math.pi, 0.0),),
+    "rad/s": (("rpm", 30 / math.pi, 0.0), ("deg/s", 180 / math.pi, 0.0)),
+    "N": (("kN", 1e-3, 0.0),),
+    "N/m": (("N/mm", 1e-3, 0.0),),
+    "W": (("kW", 1e-3, 0.0),),
 }
 
 _NAMES = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
