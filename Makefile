@@ -1,4 +1,6 @@
 # iwm-cosim: `make run` (the study) and `make test` work from a fresh clone with Python 3.11 + make.
+# `make fmus` builds each FMU twice, FMI 2.0 (build/fmus) and FMI 3.0 (build/fmus/fmi3); `make ssp`
+# packs both: build/ssp/IwmEv.ssp and build/ssp/IwmEv3.ssp.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -43,6 +45,7 @@ $(FMU_STAMP): $(STAMP) $(FMU_SOURCES)
 ssp: $(SSP_STAMP)
 $(SSP_STAMP): $(FMU_STAMP) $(SSP_SOURCES)
 	$(BIN)/python -m orchestrator.core.pack --sources ssp --fmus build/fmus --name IwmEv.ssp --out build/ssp
+	$(BIN)/python -m orchestrator.core.pack --sources ssp --fmus build/fmus/fmi3 --name IwmEv3.ssp --out build/ssp
 	touch $@
 
 # The whole coupled system as one FMU (DMPC variant, const_20), built with fmu-manipulation-toolbox.

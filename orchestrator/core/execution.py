@@ -27,6 +27,7 @@ from orchestrator.core import algorithm as algo
 from orchestrator.core import interrupts
 from orchestrator.core.errors import SimulationError, UserError, did_you_mean
 from orchestrator.core.slave import RealBuffer, Slave
+from orchestrator.core.slave3 import slave_for
 from orchestrator.core.ssp.read import Parameter, ParameterBinding, System
 from orchestrator.core.structure import SystemStructure
 from orchestrator.core.values import ParameterValue, coerce
@@ -299,7 +300,7 @@ class Execution:
         t0 = self.start_time
         for comp in self.system.components:
             interrupts.check()
-            slave = Slave(comp.name, self.fmus[comp.name])
+            slave = slave_for(comp.name, self.fmus[comp.name])
             self.slaves[comp.name] = slave
             slave.instantiate()
         self._build_units()
@@ -315,7 +316,11 @@ class Execution:
         for name in self.order:
             interrupts.check()
             slave = self.slaves[name]
-            slave.exit_initialization(t0)
+            try:
+                slave.exit_initialization(t0)
+            except SimulationError:  # (an FMI 3.0 FMU of ours says so in the status too)
+                if not slave.has_error():
+                    raise
             if slave.has_error():  # our slaves build their models here: bad parameter values
                 origins = sorted({pv.origin for (c, _), pv in self._values.items() if c == name} - {""})
                 source = f" (parameters from {', '.join(origins)})" if origins else ""

@@ -23,11 +23,16 @@ _PROJECT = Path(__file__).resolve().parents[2]
 
 @functools.cache
 def tool_versions() -> dict:
-    """``{"tool", "version", "commit", "dirty", "python", "fmpy", "pythonfmu"}`` of this process;
-    ``commit`` is the git commit of the project folder when it is a git checkout (``dirty``: its
+    """``{"tool", "version", "commit", "dirty", "python", "fmpy", "pythonfmu", "pythonfmu3"}`` of
+    this process; ``commit`` is the git commit of the project folder when it is a git checkout (``dirty``: its
     tracked files differ from that commit), else ``None``."""
     out = {"tool": TOOL, "python": platform.python_version()}
-    for key, dist in (("version", TOOL), ("fmpy", "fmpy"), ("pythonfmu", "pythonfmu")):
+    for key, dist in (
+        ("version", TOOL),
+        ("fmpy", "fmpy"),
+        ("pythonfmu", "pythonfmu"),
+        ("pythonfmu3", "pythonfmu3"),
+    ):
         try:
             out[key] = metadata.version(dist)
         except metadata.PackageNotFoundError:

@@ -1,28 +1,21 @@
 """One FMU instance: fmpy's ``FMU2Slave`` with its log captured, batched Real transfers on
 precomputed value-reference arrays, FMI errors turned into named messages, and always freed.
 
-An :class:`FmuFile` is one FMU file, checked and extracted once; several :class:`Slave`
-instances share it.
+An :class:`~orchestrator.core.fmufile.FmuFile` is one FMU file, FMI 2.0 or 3.0, checked and
+extracted once; several :class:`Slave` instances share it. An FMI 3.0 FMU's instance is
+:mod:`orchestrator.core.slave3`'s ``Slave3`` (``slave_for`` there picks the one of a file).
 """
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
-import hashlib
 import itertools
 import logging
-import re
-import shutil
-import tempfile
-import threading
 import weakref
 from collections import deque
-from pathlib import Path
 
-import fmpy
 import numpy as np
-from fmpy import calloc, free, read_model_description
+from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException, printLogMessage
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -38,9 +31,15 @@ from fmpy.fmi2 import (
 )
 from fmpy.logging import addLoggerProxy
 
-from orchestrator.core.archive import DEFAULT_LIMITS, Archive, parse_xml
-from orchestrator.core.errors import SimulationError, UserError, one_line
-from orchestrator.core.files import regular_file
+from orchestrator.core.errors import SimulationError, UserError
+from orchestrator.core.fmufile import (  # noqa: F401 - re-exported: where they were found before
+    TOLERATED,
+    FmuFile,
+    description_problems,
+    input_aliases,
+    resource_location,
+    share_extractions,
+)
 
 __all__ = [
     "FmuFile",
@@ -77,243 +76,6 @@ def _dispatch(env, instance, status, category, message):
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
-
-
-def resource_location(unzipdir: str | Path, *, pythonfmu: bool) -> str:
-    """The ``fmuResourceLocation`` to pass to ``fmi2Instantiate`` for an FMU extracted to ``unzipdir``.
-
-    FMI 2.0 asks for a URI, and fmpy passes ``Path.as_uri()``, which percent-encodes every
-    character but letters, digits, ``-._~`` and ``/``. pythonfmu 0.7.0's ``fmi2Instantiate``
-    does not decode it: it removes ``file://`` and replaces ``%20`` by a space, nothing else, so
-    for a folder with any of ``[]=%#?;()!,+'@&$*:`` or a non-ASCII letter in its path it looks for
-    ``resources/slavemodule.txt`` in a folder that does not exist, finds no class, and calls a
-    null pointer (a segmentation fault, nothing on stderr). A pythonfmu FMU is therefore given
-    ``file://`` and the path as it is, which that binary reads correctly; any other FMU gets the
-    standard URI. Two paths cannot be expressed to pythonfmu's binary at all, and are refused
-    here, before any native code runs: one containing ``%20`` (it would become a space) and one
-    that is not valid UTF-8.
-    """
-    path = Path(unzipdir).absolute() / "resources"
-    if not pythonfmu:
-        return path.as_uri()
-    text = str(path)
-    try:
-        text.encode("utf-8")
-    except UnicodeEncodeError:
-        raise UserError(
-            f"cannot load a pythonfmu FMU extracted to {text!r}: the path is not valid UTF-8, which "
-            "pythonfmu's fmi2Instantiate cannot read (set TMPDIR to another folder)"
-        ) from None
-    if "%20" in text:
-        raise UserError(
-            f"cannot load a pythonfmu FMU extracted to {text!r}: the path contains '%20', which "
-            "pythonfmu's fmi2Instantiate turns into a space (set TMPDIR to another folder)"
-        )
-    return "file://" + text
-
-
-# fmpy's findings the master can run with: a stock pythonfmu FMU lists no InitialUnknowns (the
-# master propagates values in initialization mode instead)
-TOLERATED = ("ModelStructure/InitialUnknowns",)
-_NAME = re.compile(
-    r"(?P<id>[A-Za-z_][A-Za-z_0-9]*(\[[0-9]+(,[0-9]+)*\])?(\.[A-Za-z_][A-Za-z_0-9]*(\[[0-9]+(,[0-9]+)*\])?)*)"
-)
-_DER = re.compile(r"der\((?P<id>.*?)(,[0-9]+)?\)")
-
-
-def _structured_name_ok(name: str) -> bool | None:
-    """Whether ``name`` follows FMI 2.0's structured naming grammar (section 2.2.9): decided
-    here for every name without a quoted part, ``None`` (ask fmpy's full parser) for the rest."""
-    if "'" in name:
-        return None
-    m = _DER.fullmatch(name)
-    return _NAME.fullmatch(m.group("id") if m else name) is not None
-
-
-def description_problems(md) -> list[str]:
-    """What is wrong with a model description that the master must not run with: fmpy's checks
-    of ``iwm-cosim validate`` (ModelStructure listing exactly the outputs, start values,
-    causality/variability/initial combinations, units, unique and legal names), less the
-    :data:`TOLERATED` ones, and an input aliased to another variable (one valueReference: the
-    master would feed the input into that variable, a force read back as something else).
-
-    fmpy's name check is a general parser, slow enough to double a short run's start-up (it
-    runs once per name); names without a quoted part are checked by :func:`_structured_name_ok`
-    instead, the same grammar."""
-    from fmpy.validation import _validate_variable_names, validate_model_description
-
-    found = validate_model_description(md, validate_model_structure=True)
-    problems = [p for p in found if not p.startswith(TOLERATED)]
-    if md.variableNamingConvention == "structured":
-        verdicts = {v.name: _structured_name_ok(v.name) for v in md.modelVariables}
-        for name, ok in verdicts.items():
-            if ok is False:
-                problems.append(f'"{name}" is not a legal variable name for naming convention "structured"')
-        if None in verdicts.values():
-            problems += _validate_variable_names(md)
-    else:
-        problems += _validate_variable_names(md)
-    return problems + input_aliases(md)
-
-
-def input_aliases(md) -> list[str]:
-    """An input that shares its valueReference (and type) with an output, a parameter or another
-    input, named: setting it would set them. (FMI 2.0 allows alias sets, and a Modelica export
-    routinely aliases an input with a local such as ``gain.u``: those are left alone.)"""
-    problems = []
-    by_ref: dict[tuple[str, int], list] = {}
-    for v in md.modelVariables:
-        by_ref.setdefault((v.type, v.valueReference), []).append(v)
-    for (kind, vr), group in by_ref.items():
-        inputs = [v for v in group if v.causality == "input"]
-        clash = (
-            [v for v in group if v.causality in ("input", "output", "parameter") and v is not inputs[0]]
-            if inputs
-            else []
-        )
-        if clash:
-            others = ", ".join(f"{v.name!r} ({v.causality})" for v in clash)
-            problems.append(
-                f"input {inputs[0].name!r} shares {kind} valueReference {vr} with {others}: setting "
-                "the input would set them too"
-            )
-    return problems
-
-
-_SHARED: dict | None = None
-
-
-def share_extractions(root: str | Path) -> None:
-    """From now on in this process, extract each FMU (by the sha256 of its file) once, into a
-    folder under ``root``, and keep it there for later runs (removing ``root`` is the caller's).
-
-    For a process that runs many systems, a sweep's worker: every run extracts its FMUs to a new
-    folder, and a binary loaded from a new path is loaded anew -- and pythonfmu's binaries, ours
-    included, are never unloaded (``dlclose`` leaves them mapped), so each run would leave about
-    1 MB behind. From one folder the dynamic linker hands back the library already loaded."""
-    global _SHARED
-    Path(root).mkdir(parents=True, exist_ok=True)
-    _SHARED = {"root": str(root), "dirs": {}, "lock": threading.Lock()}  # a worker's threads share it
-
-
-class FmuFile:
-    """A checked FMU file, extracted once: model description and variables by name.
-
-    Args:
-        path: the ``.fmu`` file.
-        label: how the FMU is named in messages (e.g. its member name in the SSP).
-        tmpdir: where to extract it (default: a new temporary folder, removed by :meth:`close`).
-        check: refuse a model description with :func:`description_problems` (``False``: for
-            ``iwm-cosim validate``, which lists them all).
-    """
-
-    def __init__(
-        self, path: str | Path, *, label: str | None = None, tmpdir: Path | None = None, check: bool = True
-    ):
-        with _SHARED["lock"] if _SHARED is not None else contextlib.nullcontext():
-            self._open(path, label, tmpdir, check)
-
-    def _open(self, path, label, tmpdir, check) -> None:
-        self.path = Path(path)
-        self.label = label or str(self.path)
-        self._own_tmp = tmpdir is None
-        self.unzipdir: Path | None = None
-        self.fatal = False  # an instance returned fmi2Fatal: no FMI call on any of its instances
-        self._digest = None
-        if self.path.is_dir():
-            raise UserError(f"{self.label}: not an FMU file (a folder)")
-        shared = None
-        if _SHARED is not None:  # one extraction per content for the process (share_extractions)
-            regular_file(self.path, self.label, DEFAULT_LIMITS.max_total_bytes)
-            with open(self.path, "rb") as f:
-                self._digest = hashlib.file_digest(f, "sha256").hexdigest()
-            shared = _SHARED["dirs"].get(self._digest)
-            # a new folder per extraction: after a fatal one, the binary loads afresh, elsewhere
-            tmpdir = shared or Path(tempfile.mkdtemp(prefix=self._digest[:12] + "_", dir=_SHARED["root"]))
-            self._own_tmp = False
-        with Archive(self.path, label=self.label) as zf:  # the same member checks as an SSP archive
-            if "modelDescription.xml" not in zf:
-                raise UserError(f"{self.label}: not an FMU (no modelDescription.xml)")
-            parse_xml(zf.read("modelDescription.xml"), zf.label("modelDescription.xml"))
-            names = set(zf.names())
-            slave_module = (
-                zf.read("resources/slavemodule.txt").decode("utf-8", "replace").strip()
-                if "resources/slavemodule.txt" in names
-                else None
-            )
-            # pythonfmu's own binary misreads most file URIs (resource_location); an FMU whose
-            # binary is the iwm-cosim native layer (docs/design.md) reads any, as FMI asks
-            self.stock_pythonfmu = slave_module is not None and "resources/iwm_native/python.txt" not in names
-            # every member is read (and so decompressed and CRC-checked) here, with errors naming
-            # the member, before any native code runs
-            self.unzipdir = Path(tmpdir) if tmpdir is not None else Path(tempfile.mkdtemp(prefix="iwm_fmu_"))
-            try:
-                if shared is None:
-                    self.unzipdir.mkdir(parents=True, exist_ok=True)
-                    for name in sorted(names):
-                        zf.file(name, self.unzipdir)
-            except BaseException:
-                self.close()
-                raise
-        try:
-            try:
-                self.md = read_model_description(str(self.unzipdir))
-            except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions for invalid FMUs
-                reason = one_line(exc).replace(str(self.unzipdir), self.label)
-                raise UserError(f"{self.label}: invalid modelDescription.xml: {reason}") from None
-            if self.md.fmiVersion != "2.0" or self.md.coSimulation is None:
-                raise UserError(f"{self.label}: not an FMI 2.0 co-simulation FMU")
-            problems = description_problems(self.md) if check else []
-            if problems:
-                n = len(problems) - 1
-                more = f" (and {n} more: iwm-cosim validate lists them)" if n else ""
-                raise UserError(f"{self.label}: invalid modelDescription.xml: {problems[0]}{more}")
-            self._check_members(names, slave_module)
-            self.resource_location = resource_location(self.unzipdir, pythonfmu=self.stock_pythonfmu)
-        except BaseException:
-            self.close()
-            raise
-        self.model_name = self.md.modelName
-        self.variables = {v.name: v for v in self.md.modelVariables}
-        if self._digest is not None:
-            _SHARED["dirs"][self._digest] = self.unzipdir
-
-    def _check_members(self, names: set[str], slave_module: str | None) -> None:
-        """What loading needs, checked before any native code runs: the binary for this platform
-        and, for a pythonfmu FMU, the slave module its ``resources/slavemodule.txt`` names (a
-        missing one crashes pythonfmu's fmi2Instantiate)."""
-        identifier = self.md.coSimulation.modelIdentifier
-        binary = f"binaries/{fmpy.platform}/{identifier}{fmpy.sharedLibraryExtension}"
-        if binary not in names:
-            raise UserError(f"{self.label}: no binary for this platform ({binary} is missing)")
-        backend = f"binaries/{fmpy.platform}/libpythonfmu-export{fmpy.sharedLibraryExtension}"
-        if "resources/iwm_native/python.txt" in names and fmpy.platform == "linux64" and backend not in names:
-            raise UserError(f"{self.label}: {backend} is missing (pythonfmu's binary, which {binary} loads)")
-        module = slave_module
-        if module is not None and not {f"resources/{module}.py", f"resources/{module}/__init__.py"} & names:
-            raise UserError(
-                f"{self.label}: resources/slavemodule.txt names {module!r}, which is not in resources/"
-            )
-
-    def feedthrough(self) -> dict[str, set[str]]:
-        """Output name -> the inputs it depends on directly (ModelStructure; absent = all)."""
-        inputs = {v.name for v in self.md.modelVariables if v.causality == "input"}
-        listed = {}
-        for u in self.md.outputs:
-            deps = u.dependencies
-            listed[u.variable.name] = (
-                set(inputs) if deps is None else {d.name for d in deps if d.causality == "input"}
-            )
-        for v in self.md.modelVariables:
-            if v.causality == "output" and v.name not in listed:
-                listed[v.name] = set(inputs)
-        return listed
-
-    def close(self) -> None:
-        if self._own_tmp and self.unzipdir is not None:
-            shutil.rmtree(self.unzipdir, ignore_errors=True)
-        if self.fatal and _SHARED is not None:  # its binary's state is not to be trusted again
-            _SHARED["dirs"].pop(self._digest, None)
 
 
 class RealBuffer:
@@ -361,6 +123,31 @@ class Slave:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks.componentEnvironment = self._env
+
+    # fmpy's method (and the conversion of a value) for each variable type (SSP's names)
+    SETTERS = {
+        "Real": ("setReal", float),
+        "Integer": ("setInteger", int),
+        "Enumeration": ("setInteger", int),
+        "Boolean": ("setBoolean", bool),
+        "String": ("setString", str),
+    }
+    GETTERS = {
+        "Real": "getReal",
+        "Integer": "getInteger",
+        "Enumeration": "getInteger",
+        "Boolean": "getBoolean",
+        "String": "getString",
+    }
+    # FMU state: (the FMI function in messages, fmpy's method)
+    STATE_CALLS = {
+        "get": ("fmi2GetFMUstate", "getFMUstate"),
+        "set": ("fmi2SetFMUstate", "setFMUstate"),
+        "free": ("fmi2FreeFMUstate", "freeFMUstate"),
+        "serialize": ("fmi2SerializeFMUstate", "serializeFMUstate"),
+        "deserialize": ("fmi2DeSerializeFMUstate", "deSerializeFMUstate"),
+    }
+    GET_REAL, SET_REAL = "fmi2GetReal", "fmi2SetReal"
 
     @property
     def label(self) -> str:
@@ -467,14 +254,8 @@ class Slave:
             vals.append(value)
         try:
             for kind, (vrs, vals) in groups.items():
-                if kind == "Real":
-                    self.fmu.setReal(vrs, [float(v) for v in vals])
-                elif kind in ("Integer", "Enumeration"):
-                    self.fmu.setInteger(vrs, [int(v) for v in vals])
-                elif kind == "Boolean":
-                    self.fmu.setBoolean(vrs, [bool(v) for v in vals])
-                elif kind == "String":
-                    self.fmu.setString(vrs, [str(v) for v in vals])
+                method, convert = self.SETTERS[kind]
+                getattr(self.fmu, method)(vrs, [convert(v) for v in vals])
         except FMICallException as exc:
             raise self._fail(exc, exc.function, time) from None
 
@@ -483,13 +264,7 @@ class Slave:
         out = []
         for name in names:
             var = self.fmu_file.variables[name]
-            get = {
-                "Real": self.fmu.getReal,
-                "Integer": self.fmu.getInteger,
-                "Enumeration": self.fmu.getInteger,
-                "Boolean": self.fmu.getBoolean,
-                "String": self.fmu.getString,
-            }[var.type]
+            get = getattr(self.fmu, self.GETTERS[var.type])
             try:
                 value = get([var.valueReference])[0]
             except FMICallException as exc:
@@ -516,20 +291,22 @@ class Slave:
             raise self._fail(FMICallException("fmi2SetReal", status), "fmi2SetReal", time)
 
     def get_each(self, buf: RealBuffer, time: float | None = None) -> None:
-        """Per-variable fmi2GetReal (what a naive master does; for the benchmark)."""
+        """Per-variable get of each Real (what a naive master does; for the benchmark)."""
+        get = getattr(self.fmu, self.GETTERS["Real"])
         try:
             for i, vr in enumerate(buf.vrs):
-                buf.values[i] = self.fmu.getReal([int(vr)])[0]
+                buf.values[i] = get([int(vr)])[0]
         except FMICallException as exc:
-            raise self._fail(exc, "fmi2GetReal", time) from None
+            raise self._fail(exc, self.GET_REAL, time) from None
 
     def set_each(self, buf: RealBuffer, time: float | None = None) -> None:
-        """Per-variable fmi2SetReal (for the benchmark)."""
+        """Per-variable set of each Real (for the benchmark)."""
+        set_ = getattr(self.fmu, self.SETTERS["Real"][0])
         try:
             for vr, value in zip(buf.vrs, buf.values, strict=True):
-                self.fmu.setReal([int(vr)], [float(value)])
+                set_([int(vr)], [float(value)])
         except FMICallException as exc:
-            raise self._fail(exc, "fmi2SetReal", time) from None
+            raise self._fail(exc, self.SET_REAL, time) from None
 
     def do_step(self, time: float, step: float) -> None:
         status = self._c_step(self._c, time, step, 1)
@@ -538,29 +315,30 @@ class Slave:
 
     # -- FMU state (fmi2GetFMUstate & co.; the FMU must declare canGetAndSetFMUstate) ------------
     def get_state(self):
-        """The instance's current state (an opaque fmi2FMUstate; free it with :meth:`free_state`)."""
-        return self._state_call("fmi2GetFMUstate", self.fmu.getFMUstate)
+        """The instance's current state (an opaque FMU state; free it with :meth:`free_state`)."""
+        return self._state_call("get")
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state` or :meth:`deserialize_state`."""
-        self._state_call("fmi2SetFMUstate", self.fmu.setFMUstate, state)
+        self._state_call("set", state)
         if self.has_error():  # our FMUs refuse a foreign state by logging, then failing the instance
             raise SimulationError(f"{self.label}: {self.reason()}", instance=self.name)
 
     def free_state(self, state) -> None:
-        self._state_call("fmi2FreeFMUstate", self.fmu.freeFMUstate, state)
+        self._state_call("free", state)
 
     def serialize_state(self, state) -> bytes:
-        return bytes(self._state_call("fmi2SerializeFMUstate", self.fmu.serializeFMUstate, state))
+        return bytes(self._state_call("serialize", state))
 
     def deserialize_state(self, data: bytes):
-        return self._state_call("fmi2DeSerializeFMUstate", self.fmu.deSerializeFMUstate, data)
+        return self._state_call("deserialize", data)
 
-    def _state_call(self, what: str, fn, *args):
-        if not (self.fmu_file.md.coSimulation.canGetAndSetFMUstate or what == "fmi2FreeFMUstate"):
+    def _state_call(self, call: str, *args):
+        what, method = self.STATE_CALLS[call]
+        if not (self.fmu_file.md.coSimulation.canGetAndSetFMUstate or call == "free"):
             raise UserError(f"{self.label}: the FMU cannot get and set its state (canGetAndSetFMUstate)")
         try:
-            return fn(*args)
+            return getattr(self.fmu, method)(*args)
         except FMICallException as exc:
             raise self._fail(exc, what, None) from None
 

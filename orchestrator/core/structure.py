@@ -11,7 +11,7 @@ from pathlib import Path
 
 from orchestrator.core import algorithm as algo
 from orchestrator.core.errors import UserError
-from orchestrator.core.slave import FmuFile
+from orchestrator.core.fmufile import FmuFile
 from orchestrator.core.ssp.read import System
 
 __all__ = ["SystemStructure", "unit_key"]
@@ -89,7 +89,8 @@ class SystemStructure:
                     )
                 if c.type is not None and c.type != var.type:
                     raise UserError(
-                        f"{where}: connector {c.name!r} is ssc:{c.type} but the FMU's is {var.type}"
+                        f"{where}: connector {c.name!r} is ssc:{c.type} but the FMU's is "
+                        f"{_fmi_type(fmu, c.name)}"
                     )
                 if c.unit and var.unit and c.unit != var.unit:
                     raise UserError(
@@ -253,3 +254,9 @@ def unit_key(definition) -> dict[str, float]:
         definition = {k: getattr(definition, k) for k in (*_BASE, "factor", "offset")}
     out = {k: float(v) for k, v in definition.items()}
     return {k: v for k, v in out.items() if v != (1.0 if k == "factor" else 0.0)}
+
+
+def _fmi_type(fmu: FmuFile, name: str) -> str:
+    """Variable ``name``'s type as its FMU's standard names it (FMI 3.0's Float64 is SSP's Real)."""
+    own, ssp = fmu.fmi_types[name], fmu.variables[name].type
+    return own if own == ssp else f"{own} (ssc:{ssp})"
