@@ -73,6 +73,27 @@ def _python(workdir: Path, code: str) -> subprocess.CompletedProcess:
     )
 
 
+def test_the_fmi3_snippets_run_as_written_and_both_builds_agree(workdir):
+    text = README[README.index("## FMI 3.0") : README.index("## The command line")]
+    lines = _lines(_block_starting("iwm-cosim validate --strict build/fmus/fmi3/VehicleRoad.fmu"))
+    assert lines == [
+        "iwm-cosim validate --strict build/fmus/fmi3/VehicleRoad.fmu",
+        "iwm-cosim run build/ssp/IwmEv3.ssp --scenario const_20",
+    ]
+    proc = _shell(workdir, lines[0] + "\n" + lines[1] + " --stop-time 0.2")  # (the first 0.2 s of the run)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ok:" in proc.stdout and "const_20" in proc.stdout
+    code = _block_starting('# the UEF ramp of "Using the FMUs in another tool"', "python")
+    assert code in text
+    proc = _python(workdir, code)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [ln.split() for ln in proc.stdout.splitlines() if ln.startswith("build/")]
+    assert [r[0] for r in rows] == ["build/fmus/PmsmUef.fmu", "build/fmus/fmi3/PmsmUef.fmu"]
+    assert rows[0][1] == rows[1][1]  # the same number, every digit printed
+    stated = float(re.search(r"# N: ([0-9.]+) at e = 0.5 mm, the same number from both", code).group(1))
+    assert abs(float(rows[0][1]) - stated) <= 0.6
+
+
 @pytest.mark.slow
 def test_the_quick_start_runs_as_written_and_prints_what_it_says(workdir):
     lines = _lines(_block_starting("make ssp"))
