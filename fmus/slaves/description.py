@@ -39,23 +39,8 @@ def model_description(slave) -> Element:
 
 def _description_2(slave) -> Element:
     variables = list(slave.declared.values())
-    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    root = Element(
-        "fmiModelDescription",
-        dict(
-            fmiVersion="2.0",
-            modelName=slave.modelName,
-            guid=token(slave),
-            description=slave.model_description,
-            author=slave.author,
-            version=slave.version,
-            license=slave.license,
-            generationTool=GENERATION_TOOL,
-            generationDateAndTime=now,
-            variableNamingConvention="structured",
-            numberOfEventIndicators="0",
-        ),
-    )
+    root = _root(slave, fmiVersion="2.0", guid=token(slave), generationTool=GENERATION_TOOL)
+    root.set("numberOfEventIndicators", "0")
     SubElement(
         root,
         "CoSimulation",
@@ -70,25 +55,7 @@ def _description_2(slave) -> Element:
             canSerializeFMUstate="true",
         ),
     )
-    units = sorted({v.unit for v in variables if v.unit is not None})
-    if units:
-        defs = SubElement(root, "UnitDefinitions")
-        for unit in units:
-            u = SubElement(defs, "Unit", dict(name=unit))
-            exps = base_unit_exponents(unit)
-            SubElement(u, "BaseUnit", {k: str(e) for k, e in exps.items() if e})
-    cats = SubElement(root, "LogCategories")
-    for name, text in slave.log_categories.items():
-        SubElement(cats, "Category", dict(name=name, description=text))
-    SubElement(
-        root,
-        "DefaultExperiment",
-        dict(
-            startTime=repr(float(slave.default_start)),
-            stopTime=repr(float(slave.default_stop)),
-            stepSize=repr(float(slave.default_step)),
-        ),
-    )
+    _units_categories_experiment(root, slave, variables, display=False)
     mv = SubElement(root, "ModelVariables")
     index = {}
     for i, v in enumerate(sorted(variables, key=lambda v: v.vr), start=1):
@@ -137,22 +104,7 @@ def _description_3(slave) -> Element:
     """FMI 3.0: the same variables as :func:`_description_2`, each an element of its type (Float64,
     Int32, Boolean) with its attributes on it; ModelStructure refers by value reference."""
     variables = sorted(slave.declared.values(), key=lambda v: v.vr)
-    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    root = Element(
-        "fmiModelDescription",
-        dict(
-            fmiVersion="3.0",
-            modelName=slave.modelName,
-            instantiationToken=token(slave),
-            description=slave.model_description,
-            author=slave.author,
-            version=slave.version,
-            license=slave.license,
-            generationTool=GENERATION_TOOL_3,
-            generationDateAndTime=now,
-            variableNamingConvention="structured",
-        ),
-    )
+    root = _root(slave, fmiVersion="3.0", instantiationToken=token(slave), generationTool=GENERATION_TOOL_3)
     SubElement(
         root,
         "CoSimulation",
@@ -168,30 +120,7 @@ def _description_3(slave) -> Element:
             hasEventMode="false",
         ),
     )
-    units = sorted({v.unit for v in variables if v.unit is not None})
-    if units:
-        defs = SubElement(root, "UnitDefinitions")
-        for unit in units:
-            u = SubElement(defs, "Unit", dict(name=unit))
-            exps = base_unit_exponents(unit)
-            SubElement(u, "BaseUnit", {k: str(e) for k, e in exps.items() if e})
-            for name, factor, offset in DISPLAY_UNITS.get(unit, ()):
-                attrs = dict(name=name, factor=repr(float(factor)))
-                if offset:
-                    attrs["offset"] = repr(float(offset))
-                SubElement(u, "DisplayUnit", attrs)
-    cats = SubElement(root, "LogCategories")
-    for name, text in slave.log_categories.items():
-        SubElement(cats, "Category", dict(name=name, description=text))
-    SubElement(
-        root,
-        "DefaultExperiment",
-        dict(
-            startTime=repr(float(slave.default_start)),
-            stopTime=repr(float(slave.default_stop)),
-            stepSize=repr(float(slave.default_step)),
-        ),
-    )
+    _units_categories_experiment(root, slave, variables, display=True)
     mv = SubElement(root, "ModelVariables")
     for v in variables:
         attrs = dict(
@@ -226,6 +155,49 @@ def _description_3(slave) -> Element:
             deps = [by_name[d] for d in _dependencies(v, inputs)] + [p.vr for p in params]
             SubElement(ms, "InitialUnknown", _unknown3(v.vr, sorted(deps)))
     return root
+
+
+def _root(slave, **attrs) -> Element:
+    """The ``fmiModelDescription`` element: ``attrs`` (the standard's own) and what both have."""
+    now = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    common = dict(
+        modelName=slave.modelName,
+        description=slave.model_description,
+        author=slave.author,
+        version=slave.version,
+        license=slave.license,
+        generationDateAndTime=now,
+        variableNamingConvention="structured",
+    )
+    return Element("fmiModelDescription", {**attrs, **common})
+
+
+def _units_categories_experiment(root: Element, slave, variables: list[Var], *, display: bool) -> None:
+    """UnitDefinitions (with the display units if ``display``), LogCategories, DefaultExperiment."""
+    units = sorted({v.unit for v in variables if v.unit is not None})
+    if units:
+        defs = SubElement(root, "UnitDefinitions")
+        for unit in units:
+            u = SubElement(defs, "Unit", dict(name=unit))
+            exps = base_unit_exponents(unit)
+            SubElement(u, "BaseUnit", {k: str(e) for k, e in exps.items() if e})
+            for name, factor, offset in DISPLAY_UNITS.get(unit, ()) if display else ():
+                attrs = dict(name=name, factor=repr(float(factor)))
+                if offset:
+                    attrs["offset"] = repr(float(offset))
+                SubElement(u, "DisplayUnit", attrs)
+    cats = SubElement(root, "LogCategories")
+    for name, text in slave.log_categories.items():
+        SubElement(cats, "Category", dict(name=name, description=text))
+    SubElement(
+        root,
+        "DefaultExperiment",
+        dict(
+            startTime=repr(float(slave.default_start)),
+            stopTime=repr(float(slave.default_stop)),
+            stepSize=repr(float(slave.default_step)),
+        ),
+    )
 
 
 def _unknown3(vr: int, deps: list[int]) -> dict:
