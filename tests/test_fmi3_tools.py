@@ -1,7 +1,8 @@
 """The FMI 3.0 FMUs in the other tools of this environment, as the README's "FMI 3.0" section
-says: Ecos runs an export of IwmEv3.ssp and gives what it gives on the FMI 2.0 export; libcosim
-(libcosimpy 0.0.6) and fmpy's ``simulate_ssp`` (0.3.32) do not load FMI 3.0 FMUs. If one of the
-last two starts to, its test fails: the README is then to be updated."""
+says: Ecos runs an export of IwmEv3.ssp and gives what it gives on the FMI 2.0 export, and so does
+fmu-manipulation-toolbox's container of the FMI 3.0 FMUs; libcosim (libcosimpy 0.0.6) and fmpy's
+``simulate_ssp`` (0.3.32) do not load FMI 3.0 FMUs. If one of those two starts to, its test fails:
+the README is then to be updated."""
 
 from __future__ import annotations
 
@@ -52,3 +53,24 @@ def test_libcosim_does_not_load_the_fmi3_fmus(exports, tmp_path):
 def test_fmpy_simulate_ssp_does_not_load_the_fmi3_fmus(exports, tmp_path):
     proc = tool("fmpy", exports["3"], STOP, tmp_path)
     assert proc.returncode != 0 and "binaries/linux64/" in proc.stderr, proc.stderr[-2000:]
+
+
+def test_a_container_of_the_fmi3_fmus_gives_the_fmi2_containers_numbers(tmp_path):
+    """``iwm-cosim container build/ssp/IwmEv3.ssp``: fmu-manipulation-toolbox embeds the FMI 3.0
+    FMUs in its FMI 2.0 container (it warns so); 0.2 s of each container in fmpy, a child process."""
+    from test_container import _simulate
+
+    from orchestrator.study.system_fmu import build_container
+
+    runs = {}
+    for v, name in (("2", "IwmEv.ssp"), ("3", "IwmEv3.ssp")):
+        info = build_container(SSP_DIR / name, out=tmp_path / v / "IwmEvSystem.fmu")
+        runs[v], _ = _simulate(info.path, 0.2, tmp_path / f"{v}.npy")
+    a, b = runs["2"], runs["3"]
+    assert a.dtype.names == b.dtype.names and len(a) == len(b) == 201
+    moving = 0
+    for n in a.dtype.names[1:]:
+        scale = np.abs(a[n]).max()
+        moving += np.ptp(a[n]) > 0
+        assert np.isfinite(b[n]).all() and np.abs(a[n] - b[n]).max() <= 1e-12 * max(scale, 1e-300), n
+    assert moving >= 0.7 * (len(a.dtype.names) - 1)
