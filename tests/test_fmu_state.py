@@ -157,12 +157,13 @@ def test_a_state_of_another_fmu_or_corrupt_bytes_is_refused_naming_why(tmp_path)
             r.free()
 
 
-def test_the_coupled_dmpc_system_rolls_back_bit_for_bit_through_the_orchestrator():
+@pytest.mark.parametrize("archive", ["IwmEv.ssp", "IwmEv3.ssp"], ids=["fmi2", "fmi3"])
+def test_the_coupled_dmpc_system_rolls_back_bit_for_bit_through_the_orchestrator(archive):
     from orchestrator.core.observer import Observer
     from orchestrator.study.scenario_run import prepared
 
     stop = 0.06  # s; the snapshot at 0.02 s, 8 DMPC samples replayed
-    with prepared(SSP_DIR / "IwmEv.ssp", variant="SystemStructure", stop_time=stop) as prep:
+    with prepared(SSP_DIR / archive, variant="SystemStructure", stop_time=stop) as prep:
         ex = prep.execution
         assert {f.model_name for f in ex.fmus.values()} >= {"DmpcController", "VehicleRoad"}
         n = ex.steps_for(stop)
