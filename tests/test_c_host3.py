@@ -309,13 +309,32 @@ def test_the_layer_exports_every_fmi3_function_and_nothing_else(tmp_path):
 
 def test_what_pythonfmu3_does_not_implement_is_an_error_not_an_abort(host, tmp_path):
     """pythonfmu3 throws a C++ exception out of fmi3GetFloat32 and 29 others (std::terminate in a
-    C host); through the layer each is fmi3Error with one message, and the run goes on."""
+    C host), crashes in fmi3GetContinuousStateDerivatives, accepts fmi3SetTime; through the layer
+    each is fmi3Error with one message, and so is a get or set whose value count is not its value
+    reference count; the run goes on."""
     x = Extracted("PidController", tmp_path / "fmu")
     proc = run_host(host, [x.args()], steps=10, env=bare_env(C_HOST_UNSUPPORTED="1"))
     assert proc.returncode == 0, proc.stderr[-2000:]
-    for function in ("fmi3GetFloat32", "fmi3GetClock", "fmi3EvaluateDiscreteStates"):
+    unsupported = (
+        "fmi3GetFloat32",
+        "fmi3GetClock",
+        "fmi3EvaluateDiscreteStates",
+        # model exchange (pythonfmu3 segfaults), a mode the FMU does not declare, the independent
+        # variable set behind the model's back, a type the FMU has none of
+        "fmi3GetContinuousStateDerivatives",
+        "fmi3SetTime",
+        "fmi3EnterEventMode",
+        "fmi3UpdateDiscreteStates",
+        "fmi3GetInt64",
+    )
+    for function in unsupported:
         assert f"unsupported {function} status {FMI_ERROR}" in proc.stderr.splitlines()
         line = f"[fmu0_copy0 {FMI_ERROR} logStatusError] {function} is not supported by this FMU"
+        assert sum(ln.startswith(line) for ln in proc.stderr.splitlines()) == 1, proc.stderr[-2000:]
+    mismatches = (("fmi3GetFloat64", "2 values for 1 value"), ("fmi3SetFloat64", "1 values for 2 value"))
+    for function, text in mismatches:
+        assert f"mismatch {function} status {FMI_ERROR}" in proc.stderr.splitlines()
+        line = f"[fmu0_copy0 {FMI_ERROR} logStatusError] {function}: {text}"
         assert sum(ln.startswith(line) for ln in proc.stderr.splitlines()) == 1, proc.stderr[-2000:]
     assert len(values(proc)) == len(x.outputs)
 

@@ -462,9 +462,12 @@ def test_bytes_that_are_no_state_are_refused_with_a_message(kind, unzipped):
 
 
 # -- 5. bad values --------------------------------------------------------------------------------------
-def _assert_refused(r: Fmi3Runner, name: str, set_it) -> None:
-    """``set_it()`` is refused: an error naming ``name`` is logged, and the next step is not OK."""
-    status_of(set_it)
+def _assert_refused(r: Fmi3Runner, name: str, set_it, status: int | None = ERROR) -> None:
+    """``set_it()`` is refused: it returns ``status`` (fmi3Error: the native layer turns the slave's
+    logged refusal into the call's status; ``None``: not checked), an error naming ``name`` is
+    logged, and the next step is not OK."""
+    returned = status_of(set_it)
+    assert status is None or returned == status, f"returned {returned}, not {status}:\n{r.log()}"
     named = [e for e in r.errors() if f"'{name}'" in e]
     assert named, f"no error naming '{name}':\n{r.log()}"
     assert r.name in named[0], named[0]
@@ -509,9 +512,19 @@ def test_a_non_finite_parameter_in_initialization_mode_is_refused_naming_it(unzi
     r = Fmi3Runner(unzipped("PmsmUef"), "uef")
     try:
         r.fmu.enterInitializationMode(startTime=0.0)
-        status_of(lambda: r.set(air_gap=math.nan))
-        status_of(r.fmu.exitInitializationMode)
-        _assert_refused(r, "air_gap", lambda: None)
+        assert status_of(lambda: r.set(air_gap=math.nan)) == ERROR, r.log()
+        _assert_refused(r, "air_gap", lambda: None, status=None)
+    finally:
+        r.free()
+
+
+def test_invalid_parameters_make_exit_initialization_mode_an_error(unzipped):
+    r = Fmi3Runner(unzipped("PmsmUef"), "uef")
+    try:
+        r.fmu.enterInitializationMode(startTime=0.0)
+        r.set(remanence=-1.0)  # finite, within no declared bound: the model refuses it on exit
+        assert status_of(r.fmu.exitInitializationMode) == ERROR, r.log()
+        assert any("invalid parameters" in e and "remanence" in e for e in r.errors()), r.log()
     finally:
         r.free()
 

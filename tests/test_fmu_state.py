@@ -168,9 +168,17 @@ def test_the_coupled_dmpc_system_rolls_back_bit_for_bit_through_the_orchestrator
         assert {f.model_name for f in ex.fmus.values()} >= {"DmpcController", "VehicleRoad"}
         n = ex.steps_for(stop)
         ex.initialize(stop)
+        flags = []  # noSetFMUStatePriorToCurrentPoint of each of the controller's steps
+        ctrl = ex.slaves["controller"]
+        step = ctrl._c_step
+        ctrl._c_step = lambda c, t, h, no_prior, *out: (
+            flags.append(bool(no_prior)) or step(c, t, h, no_prior, *out)
+        )
         for _ in range(n // 3):
             ex.macro_step(n)
         t, state = ex.time, ex.save_state()
+        assert flags and all(flags)  # no state held: none will be set
+        flags.clear()
 
         def record() -> np.ndarray:
             obs = Observer()  # every connected or Real output of every instance
@@ -184,7 +192,10 @@ def test_the_coupled_dmpc_system_rolls_back_bit_for_bit_through_the_orchestrator
         ex.restore_state(state)
         assert ex.time == t
         again = record()
+        assert flags and not any(flags)  # a state held: the steps may be rolled back
         ex.free_state(state)
+        ex.macro_step(n + 1)
+        assert flags[-1]
     assert len(first) == n - n // 3 and len(first.columns) > 100
     assert first.index.equals(again.index)
     assert np.array_equal(first.to_numpy(), again.to_numpy(), equal_nan=True)

@@ -223,7 +223,7 @@ def test_a_transformation_that_overflows_a_finite_output_is_named(tmp_path, fmus
 def test_integer_parameters_beyond_32_bits_are_bad_input(capsys, folder, value):
     code, _, err = _cli(capsys, "run", folder, "--set", f"p.count={value}")
     assert code == 2 and f"--set p.count={value}: p.count: {value!r}" in err
-    assert "outside the range of an FMI 2.0 Integer (-2147483648..2147483647)" in err
+    assert "outside the range of a 32-bit FMI Integer (-2147483648..2147483647)" in err
 
 
 def test_integer_values_beyond_32_bits_in_an_ssv_are_refused_by_the_schema(tmp_path, fmus):
@@ -312,7 +312,7 @@ def test_a_point_raising_any_exception_is_a_failed_row(monkeypatch, folder, tmp_
         ({"variant": '"Other"'}, "no variant 'Other'"),
         ({"grid": '"g.gian" = [1.0]'}, "unknown parameter g.gian"),
         ({"grid": '"p.count" = [1, 2.5]'}, "p.count: '2.5' is not a valid Integer value"),
-        ({"set": '["p.count=99999999999999"]'}, "outside the range of an FMI 2.0 Integer"),
+        ({"set": '["p.count=99999999999999"]'}, "outside the range of a 32-bit FMI Integer"),
     ],
 )
 def test_errors_every_point_shares_fail_before_any_worker_starts(

@@ -19,21 +19,18 @@
 
 #define WHAT "pythonfmu3's binary"
 
-/* The functions forwarded to the backend. The 30 others that fmi3Functions.h declares (Float32,
-   8- and 16-bit, UInt32, Binary and Clock values, variable dependencies, adjoint derivatives,
-   intervals and shifts, EvaluateDiscreteStates, ActivateModelPartition, scheduled execution)
-   pythonfmu3 0.3.4 "implements" by throwing a C++ exception out of its extern "C" function: the
-   host's C frames have no handler, so std::terminate aborts the process. They are answered here. */
+/* The functions forwarded to the backend: co-simulation without event mode, on the variable
+   types our FMUs have (Float64, Int32, Boolean). The others that fmi3Functions.h declares are
+   answered here (see "Answered here" below): pythonfmu3 0.3.4 aborts the process on 30 of them (a
+   C++ exception thrown out of its extern "C" function), crashes or returns fmi3Fatal on the model
+   exchange ones (a Python exception, or a NULL result used), and would silently accept others
+   (fmi3SetTime sets the independent variable; event and configuration modes that the FMU does not
+   declare). */
 #define BACKEND(X) \
     X(SetDebugLogging) X(InstantiateCoSimulation) X(FreeInstance) X(EnterInitializationMode) \
-    X(ExitInitializationMode) X(EnterEventMode) X(Terminate) X(Reset) X(GetFloat64) X(GetInt32) X(GetInt64) \
-    X(GetUInt64) X(GetBoolean) X(GetString) X(SetFloat64) X(SetInt32) X(SetInt64) X(SetUInt64) X(SetBoolean) \
-    X(SetString) X(GetFMUState) X(SetFMUState) X(FreeFMUState) X(SerializedFMUStateSize) X(SerializeFMUState) \
-    X(DeserializeFMUState) X(GetDirectionalDerivative) X(EnterConfigurationMode) X(ExitConfigurationMode) \
-    X(UpdateDiscreteStates) X(EnterContinuousTimeMode) X(CompletedIntegratorStep) X(SetTime) \
-    X(SetContinuousStates) X(GetContinuousStateDerivatives) X(GetEventIndicators) X(GetContinuousStates) \
-    X(GetNominalsOfContinuousStates) X(GetNumberOfEventIndicators) X(GetNumberOfContinuousStates) \
-    X(EnterStepMode) X(GetOutputDerivatives) X(DoStep)
+    X(ExitInitializationMode) X(Terminate) X(Reset) X(GetFloat64) X(GetInt32) X(GetBoolean) X(SetFloat64) \
+    X(SetInt32) X(SetBoolean) X(GetFMUState) X(SetFMUState) X(FreeFMUState) X(SerializedFMUStateSize) \
+    X(SerializeFMUState) X(DeserializeFMUState) X(DoStep)
 
 #define FIELD(name) fmi3##name##TYPE *name;
 typedef struct {
@@ -238,42 +235,56 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tol_defined, 
     return be.EnterInitializationMode(inner, tol_defined, tol, start, stop_defined, stop);
 }
 
-#define CALL0(name)                      \
-    fmi3Status fmi3##name(fmi3Instance c) { \
-        INNER(c);                        \
-        return be.name(inner);           \
-    }
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     INNER(c);
     CHECKED(c, be.ExitInitializationMode(inner)); /* (invalid parameters are refused here) */
 }
-CALL0(EnterEventMode)
-CALL0(Terminate)
-CALL0(Reset)
-CALL0(EnterConfigurationMode)
-CALL0(ExitConfigurationMode)
-CALL0(EnterContinuousTimeMode)
-CALL0(EnterStepMode)
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    INNER(c);
+    return be.Terminate(inner);
+}
+fmi3Status fmi3Reset(fmi3Instance c) {
+    INNER(c);
+    return be.Reset(inner);
+}
+
+/* Every variable is a scalar, so a get or set has one value per value reference (pythonfmu3
+   would read past its list, or broadcast one value to several inputs). */
+static int scalars(fmi3Instance c, const char *function, size_t nvr, size_t n) {
+    if (n == nvr) return 1;
+    char text[256];
+    snprintf(text, sizeof text, "%s: %zu values for %zu value references; every variable of this FMU is a scalar",
+             function, n, nvr);
+    relay(c, fmi3Error, "logStatusError", text);
+    return 0;
+}
 
 #define GET_SET(T, name)                                                                                   \
     fmi3Status fmi3Get##name(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, T v[], size_t n) {       \
         INNER(c);                                                                                          \
+        if (!scalars(c, "fmi3Get" #name, nvr, n)) return fmi3Error;                                        \
         CHECKED(c, be.Get##name(inner, vr, nvr, v, n));                                                    \
     }                                                                                                      \
     fmi3Status fmi3Set##name(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const T v[], size_t n) { \
         INNER(c);                                                                                          \
+        if (!scalars(c, "fmi3Set" #name, nvr, n)) return fmi3Error;                                        \
         CHECKED(c, be.Set##name(inner, vr, nvr, v, n));                                                    \
     }
 GET_SET(fmi3Float64, Float64)
 GET_SET(fmi3Int32, Int32)
-GET_SET(fmi3Int64, Int64)
-GET_SET(fmi3UInt64, UInt64)
 GET_SET(fmi3Boolean, Boolean)
-GET_SET(fmi3String, String)
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
     INNER(c);
-    CHECKED(c, be.GetFMUState(inner, state));
+    Instance *inst = c;
+    unsigned long before = inst->errors;
+    fmi3Status status = be.GetFMUState(inner, state);
+    if (status <= fmi3Warning && inst->errors != before) { /* no state was captured: none is handed out */
+        if (state && *state) be.FreeFMUState(inner, state);
+        if (state) *state = NULL;
+        status = fmi3Error;
+    }
+    return status;
 }
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     INNER(c);
@@ -295,19 +306,6 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_
     INNER(c);
     CHECKED(c, be.DeserializeFMUState(inner, bytes, size, state));
 }
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nunknowns,
-                                        const fmi3ValueReference knowns[], size_t nknowns, const fmi3Float64 seed[],
-                                        size_t nseed, fmi3Float64 sensitivity[], size_t nsensitivity) {
-    INNER(c);
-    return be.GetDirectionalDerivative(inner, unknowns, nunknowns, knowns, nknowns, seed, nseed, sensitivity,
-                                       nsensitivity);
-}
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t n) {
-    INNER(c);
-    return be.GetOutputDerivatives(inner, vr, nvr, orders, values, n);
-}
-
 /* pythonfmu3 sets a flag only when the slave's do_step/update_discrete_states returns an object
    with that attribute (a plain True sets none): the host would read back what it passed in. The
    flags are cleared here first, as FMI 3.0 wants them set; a NULL flag gets a local one. */
@@ -326,63 +324,15 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     return be.DoStep(inner, t, h, no_prior_state, event_handling_needed, terminate, early_return,
                      last_successful_time);
 }
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *need_update, fmi3Boolean *terminate,
-                                    fmi3Boolean *nominals_changed, fmi3Boolean *values_changed,
-                                    fmi3Boolean *next_time_defined, fmi3Float64 *next_time) {
-    INNER(c);
-    fmi3Boolean flags[5];
-    fmi3Float64 time;
-    if (!need_update) need_update = &flags[0];
-    if (!terminate) terminate = &flags[1];
-    if (!nominals_changed) nominals_changed = &flags[2];
-    if (!values_changed) values_changed = &flags[3];
-    if (!next_time_defined) next_time_defined = &flags[4];
-    if (!next_time) next_time = &time;
-    *need_update = *terminate = *nominals_changed = *values_changed = *next_time_defined = fmi3False;
-    *next_time = 0.0;
-    return be.UpdateDiscreteStates(inner, need_update, terminate, nominals_changed, values_changed,
-                                   next_time_defined, next_time);
-}
-
-/* Model exchange's functions, forwarded as they are (a co-simulation instance has no states). */
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean no_prior_state, fmi3Boolean *enter_event_mode,
-                                       fmi3Boolean *terminate) {
-    INNER(c);
-    fmi3Boolean flags[2];
-    return be.CompletedIntegratorStep(inner, no_prior_state, enter_event_mode ? enter_event_mode : &flags[0],
-                                      terminate ? terminate : &flags[1]);
-}
-fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
-    INNER(c);
-    return be.SetTime(inner, time);
-}
-fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
-    INNER(c);
-    return be.SetContinuousStates(inner, x, n);
-}
-#define ARRAY_OUT(name)                                            \
-    fmi3Status fmi3##name(fmi3Instance c, fmi3Float64 v[], size_t n) { \
-        INNER(c);                                                  \
-        return be.name(inner, v, n);                               \
-    }
-ARRAY_OUT(GetContinuousStateDerivatives)
-ARRAY_OUT(GetEventIndicators)
-ARRAY_OUT(GetContinuousStates)
-ARRAY_OUT(GetNominalsOfContinuousStates)
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
-    INNER(c);
-    return be.GetNumberOfEventIndicators(inner, n);
-}
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
-    INNER(c);
-    return be.GetNumberOfContinuousStates(inner, n);
-}
-
-/* What pythonfmu3 does not implement (see BACKEND above): an error, with a message. */
+/* Answered here: what the FMU does not declare or have (see BACKEND above), an error with a
+   message. */
 static fmi3Status unsupported(fmi3Instance c, const char *function) {
     if (!c) return fmi3Error;
     char text[256];
-    snprintf(text, sizeof text, "%s is not supported by this FMU (pythonfmu3 does not implement it)", function);
+    snprintf(text, sizeof text,
+             "%s is not supported by this FMU (co-simulation without event mode, clocks or derivatives; "
+             "Float64, Int32 and Boolean variables)",
+             function);
     relay(c, fmi3Error, "logStatusError", text);
     return fmi3Error;
 }
@@ -397,6 +347,9 @@ static fmi3Status unsupported(fmi3Instance c, const char *function) {
         return unsupported(c, "fmi3Set" #name);                                                            \
     }
 UNSUPPORTED_GET_SET(fmi3Float32, Float32)
+UNSUPPORTED_GET_SET(fmi3Int64, Int64)
+UNSUPPORTED_GET_SET(fmi3UInt64, UInt64)
+UNSUPPORTED_GET_SET(fmi3String, String)
 UNSUPPORTED_GET_SET(fmi3Int8, Int8)
 UNSUPPORTED_GET_SET(fmi3UInt8, UInt8)
 UNSUPPORTED_GET_SET(fmi3Int16, Int16)
@@ -480,4 +433,64 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { return unsupported(c, "f
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 time) {
     (void)clock, (void)time;
     return unsupported(c, "fmi3ActivateModelPartition");
+}
+
+#define UNSUPPORTED0(name) \
+    fmi3Status fmi3##name(fmi3Instance c) { return unsupported(c, "fmi3" #name); }
+UNSUPPORTED0(EnterEventMode)
+UNSUPPORTED0(EnterConfigurationMode)
+UNSUPPORTED0(ExitConfigurationMode)
+UNSUPPORTED0(EnterContinuousTimeMode)
+UNSUPPORTED0(EnterStepMode)
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nunknowns,
+                                        const fmi3ValueReference knowns[], size_t nknowns, const fmi3Float64 seed[],
+                                        size_t nseed, fmi3Float64 sensitivity[], size_t nsensitivity) {
+    (void)unknowns, (void)nunknowns, (void)knowns, (void)nknowns, (void)seed, (void)nseed, (void)sensitivity,
+        (void)nsensitivity;
+    return unsupported(c, "fmi3GetDirectionalDerivative");
+}
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t n) {
+    (void)vr, (void)nvr, (void)orders, (void)values, (void)n;
+    return unsupported(c, "fmi3GetOutputDerivatives");
+}
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *need_update, fmi3Boolean *terminate,
+                                    fmi3Boolean *nominals_changed, fmi3Boolean *values_changed,
+                                    fmi3Boolean *next_time_defined, fmi3Float64 *next_time) {
+    (void)need_update, (void)terminate, (void)nominals_changed, (void)values_changed, (void)next_time_defined,
+        (void)next_time;
+    return unsupported(c, "fmi3UpdateDiscreteStates");
+}
+
+/* Model exchange's functions (a co-simulation instance has no continuous states) */
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean no_prior_state, fmi3Boolean *enter_event_mode,
+                                       fmi3Boolean *terminate) {
+    (void)no_prior_state, (void)enter_event_mode, (void)terminate;
+    return unsupported(c, "fmi3CompletedIntegratorStep");
+}
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
+    (void)time;
+    return unsupported(c, "fmi3SetTime");
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
+    (void)x, (void)n;
+    return unsupported(c, "fmi3SetContinuousStates");
+}
+#define UNSUPPORTED_ARRAY(name)                                       \
+    fmi3Status fmi3##name(fmi3Instance c, fmi3Float64 v[], size_t n) { \
+        (void)v, (void)n;                                             \
+        return unsupported(c, "fmi3" #name);                          \
+    }
+UNSUPPORTED_ARRAY(GetContinuousStateDerivatives)
+UNSUPPORTED_ARRAY(GetEventIndicators)
+UNSUPPORTED_ARRAY(GetContinuousStates)
+UNSUPPORTED_ARRAY(GetNominalsOfContinuousStates)
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
+    (void)n;
+    return unsupported(c, "fmi3GetNumberOfEventIndicators");
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
+    (void)n;
+    return unsupported(c, "fmi3GetNumberOfContinuousStates");
 }

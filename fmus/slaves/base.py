@@ -430,7 +430,9 @@ class IwmSlave(Slave):
         if entry is not None:
             self._fast_set = entry
             vals = np.array(values, dtype=float)
-            if math.isfinite(vals.sum()):  # (an overflowing sum takes the per-variable path: same result)
+            # (an overflowing sum takes the per-variable path: same result; so does a length that
+            # differs, which it refuses)
+            if vals.shape == (len(entry[0]),) and math.isfinite(vals.sum()):
                 self.reals[entry[1]] = vals
                 self._stale = True
                 return

@@ -319,7 +319,7 @@ class Execution:
             try:
                 slave.exit_initialization(t0)
             except SimulationError:  # (an FMI 3.0 FMU of ours says so in the status too)
-                if not slave.has_error():
+                if not slave.has_error() or slave.status >= 4:  # fatal: the FMU's failure, not the input's
                     raise
             if slave.has_error():  # our slaves build their models here: bad parameter values
                 origins = sorted({pv.origin for (c, _), pv in self._values.items() if c == name} - {""})

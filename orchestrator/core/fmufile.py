@@ -290,7 +290,8 @@ class FmuFile:
         backend = f"binaries/{platform}/libpythonfmu-export{fmpy.sharedLibraryExtension}"
         linux = platform in ("linux64", "x86_64-linux")
         if "resources/iwm_native/python.txt" in names and linux and backend not in names:
-            raise UserError(f"{self.label}: {backend} is missing (pythonfmu's binary, which {binary} loads)")
+            runtime = "pythonfmu3" if self.md.fmiVersion == "3.0" else "pythonfmu"
+            raise UserError(f"{self.label}: {backend} is missing ({runtime}'s binary, which {binary} loads)")
         module = slave_module
         if module is not None and not {f"resources/{module}.py", f"resources/{module}/__init__.py"} & names:
             raise UserError(

@@ -116,6 +116,7 @@ class Slave:
         self.freed = False
         self.failed = False
         self.status = 0  # the worst fmi2Status a call returned (3 error, 4 fatal: see free)
+        self._states_held = 0  # FMU states got and not freed (a step then may be rolled back)
         self._env = next(_NEXT_ID)
         _SLAVES[self._env] = weakref.ref(self)
         self._callbacks = fmi2CallbackFunctions()  # kept on self: it must outlive the instance
@@ -264,6 +265,8 @@ class Slave:
         out = []
         for name in names:
             var = self.fmu_file.variables[name]
+            if var.type not in self.GETTERS:
+                raise UserError(f"{self.label}: {name} is a {var.type}, which iwm-cosim does not read")
             get = getattr(self.fmu, self.GETTERS[var.type])
             try:
                 value = get([var.valueReference])[0]
@@ -309,14 +312,17 @@ class Slave:
             raise self._fail(exc, self.SET_REAL, time) from None
 
     def do_step(self, time: float, step: float) -> None:
-        status = self._c_step(self._c, time, step, 1)
+        # noSetFMUstatePriorToCurrentPoint: true unless a state of this instance is held
+        status = self._c_step(self._c, time, step, self._states_held == 0)
         if status > 1:
             raise self._fail(FMICallException("fmi2DoStep", status), "fmi2DoStep", time)
 
     # -- FMU state (fmi2GetFMUstate & co.; the FMU must declare canGetAndSetFMUstate) ------------
     def get_state(self):
         """The instance's current state (an opaque FMU state; free it with :meth:`free_state`)."""
-        return self._state_call("get")
+        state = self._state_call("get")
+        self._states_held += 1
+        return state
 
     def set_state(self, state) -> None:
         """Restore a state from :meth:`get_state` or :meth:`deserialize_state`."""
@@ -325,13 +331,16 @@ class Slave:
             raise SimulationError(f"{self.label}: {self.reason()}", instance=self.name)
 
     def free_state(self, state) -> None:
+        self._states_held = max(self._states_held - 1, 0)
         self._state_call("free", state)
 
     def serialize_state(self, state) -> bytes:
         return bytes(self._state_call("serialize", state))
 
     def deserialize_state(self, data: bytes):
-        return self._state_call("deserialize", data)
+        state = self._state_call("deserialize", data)
+        self._states_held += 1
+        return state
 
     def _state_call(self, call: str, *args):
         what, method = self.STATE_CALLS[call]

@@ -25,6 +25,7 @@ from fmpy.fmi3 import (
     fmi3LogMessageCallback,
     fmi3True,
     fmi3ValueReference,
+    printLogMessage,
 )
 
 from orchestrator.core.errors import SimulationError, UserError
@@ -39,6 +40,8 @@ def _dispatch3(env, status, category, message):
         slave = ref() if ref is not None else None
         if slave is not None:
             slave._log(status, category, message)
+        else:  # (an instance of an FMU that is not ours, or already freed: fmpy's printer)
+            printLogMessage(env, status, category or b"", message or b"")
     except Exception:  # noqa: BLE001 - never raise into C
         pass
 
@@ -137,7 +140,8 @@ class Slave3(Slave):
             raise self._fail(FMICallException("fmi3SetFloat64", status), "fmi3SetFloat64", time)
 
     def do_step(self, time: float, step: float) -> None:
-        status = self._c_step(self._c, time, step, fmi3True, *self._step_out)
+        no_prior_state = fmi3True if self._states_held == 0 else fmi3False
+        status = self._c_step(self._c, time, step, no_prior_state, *self._step_out)
         if status > 1:
             raise self._fail(FMICallException("fmi3DoStep", status), "fmi3DoStep", time)
         if self._terminate.value or self._early.value:

@@ -1,5 +1,5 @@
 """Values given to FMU variables: a :class:`ParameterValue` with where it came from, and
-:func:`coerce`, a value (text from an SSV or ``--set``, or a number) as the variable's FMI 2.0 type,
+:func:`coerce`, a value (text from an SSV or ``--set``, or a number) as the variable's type (SSP's names),
 checked against the variable's declared range."""
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ class ParameterValue:
         return f"ParameterValue({self.component}.{self.variable}={self.value!r} from {self.origin})"
 
 
-INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1  # an FMI 2.0 Integer is a C int, FMI 3.0's an Int32
 
 
 def check_bounds(var, v, full: str, origin: str):
@@ -63,7 +63,7 @@ def coerce(var, value, full: str, origin: str):
                 v = int(f)
             if not INT32_MIN <= v <= INT32_MAX:
                 raise UserError(
-                    f"{origin}: {full}: {value!r} is outside the range of an FMI 2.0 {kind} "
+                    f"{origin}: {full}: {value!r} is outside the range of a 32-bit FMI {kind} "
                     f"({INT32_MIN}..{INT32_MAX}); it would wrap to another value"
                 )
             return check_bounds(var, v, full, origin)
@@ -75,6 +75,11 @@ def coerce(var, value, full: str, origin: str):
             if isinstance(value, bool) or value in (0, 1):
                 return bool(value)
             raise ValueError
-        return str(value)
+        if kind == "String":
+            return str(value)
     except (TypeError, ValueError, OverflowError):
         raise UserError(f"{origin}: {full}: {value!r} is not a valid {kind} value") from None
+    raise UserError(
+        f"{origin}: {full} is an FMI 3.0 {kind}, which iwm-cosim does not set (it sets Real/Float64, "
+        "Integer/Int32, Enumeration, Boolean and String variables)"
+    )
