@@ -247,3 +247,17 @@ def test_time_is_the_end_of_the_last_step_and_pythonfmu3_drops_the_start_time(tm
         fmu.terminate()
     finally:
         fmu.freeInstance()
+
+
+def test_a_variable_of_an_fmi3_type_the_master_does_not_set_is_named(tmp_path):
+    """A third-party FMI 3.0 FMU may have a Float32 parameter: binding one is an error that names
+    the component, the variable and its type, not an internal error."""
+    folder = tmp_path / "ssp"
+    with zipfile.ZipFile(SSP3) as zf:
+        zf.extractall(folder)
+    fmu = _rewritten(tmp_path, "PidController", b'<Float64 name="kp_heave"', b'<Float32 name="kp_heave"')
+    shutil.copyfile(fmu, folder / "resources" / "PidController.fmu")
+    with pytest.raises(UserError) as err:
+        _run(folder, "Pid", "const_20")
+    text = str(err.value)
+    assert "controller.kp_heave" in text and "Float32" in text and "does not set" in text, text
