@@ -18,7 +18,7 @@ import pytest
 import pythonfmu
 import pythonfmu3  # the installed one, before any FMU's bundled copy can shadow it
 from conftest import FmuRunner, built_fmu
-from fixtures.fmi3_runner import DISCARD, ERROR, Fmi3Runner, status_of
+from fixtures.fmi3_runner import DISCARD, ERROR, OK, Fmi3Runner, status_of
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from lxml import etree
@@ -578,3 +578,23 @@ def test_fmi2_and_fmi3_pmsm_uef_side_by_side_give_the_same_outputs(unzipped):
     assert issubclass(slave3, pythonfmu3.Fmi3Slave) and not issubclass(slave3, pythonfmu.Fmi2Slave)
     assert sys.modules[f"{pkg2}.models.uef"] is not sys.modules[f"{pkg3}.models.uef"]
     assert Path(base2.__file__).resolve() != Path(base3.__file__).resolve()
+
+
+def test_state_calls_with_null_arguments_are_errors_and_a_freed_state_is_nulled(unzipped):
+    """pythonfmu3 dereferences a NULL state argument (a segfault) or hands it to Python (fatal);
+    FMI 3.0 also asks fmi3FreeFMUState to set the freed state's pointer to NULL."""
+    import ctypes
+
+    r = Fmi3Runner(unzipped("PidController"), "pid").init()
+    try:
+        f, c = r.fmu._functions, r.fmu.component
+        assert f["fmi3GetFMUState"](c, None) == ERROR
+        assert f["fmi3SetFMUState"](c, None) == ERROR
+        assert f["fmi3SerializedFMUStateSize"](c, None, ctypes.byref(ctypes.c_size_t())) == ERROR
+        assert sum("is NULL" in e for e in r.errors()) == 3, r.log()
+        state = ctypes.c_void_p()
+        assert f["fmi3GetFMUState"](c, ctypes.byref(state)) == OK and state.value
+        assert f["fmi3FreeFMUState"](c, ctypes.byref(state)) == OK and state.value is None
+        assert f["fmi3FreeFMUState"](c, ctypes.byref(state)) == OK  # a NULL state: nothing to free
+    finally:
+        r.free()

@@ -274,36 +274,61 @@ GET_SET(fmi3Float64, Float64)
 GET_SET(fmi3Int32, Int32)
 GET_SET(fmi3Boolean, Boolean)
 
+/* pythonfmu3 dereferences a NULL state argument (a crash) or passes a NULL state to Python
+   (fmi3Fatal): a missing argument is an error here. */
+static int given(fmi3Instance c, const char *function, const void *arg, const char *what) {
+    if (arg) return 1;
+    char text[256];
+    snprintf(text, sizeof text, "%s: %s is NULL", function, what);
+    relay(c, fmi3Error, "logStatusError", text);
+    return 0;
+}
+
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
     INNER(c);
+    if (!given(c, "fmi3GetFMUState", state, "the FMUState argument")) return fmi3Error;
     Instance *inst = c;
     unsigned long before = inst->errors;
     fmi3Status status = be.GetFMUState(inner, state);
     if (status <= fmi3Warning && inst->errors != before) { /* no state was captured: none is handed out */
-        if (state && *state) be.FreeFMUState(inner, state);
-        if (state) *state = NULL;
+        if (*state) be.FreeFMUState(inner, state);
+        *state = NULL;
         status = fmi3Error;
     }
     return status;
 }
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     INNER(c);
+    if (!given(c, "fmi3SetFMUState", state, "the FMUState")) return fmi3Error;
     CHECKED(c, be.SetFMUState(inner, state));
 }
+/* FMI 3.0: a NULL state is ignored, and the freed state's pointer is set to NULL. */
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
     INNER(c);
-    return be.FreeFMUState(inner, state);
+    if (!state || !*state) return fmi3OK;
+    fmi3Status status = be.FreeFMUState(inner, state);
+    *state = NULL;
+    return status;
 }
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
     INNER(c);
+    if (!given(c, "fmi3SerializedFMUStateSize", state, "the FMUState") ||
+        !given(c, "fmi3SerializedFMUStateSize", size, "the size argument"))
+        return fmi3Error;
     CHECKED(c, be.SerializedFMUStateSize(inner, state, size));
 }
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size) {
     INNER(c);
+    if (!given(c, "fmi3SerializeFMUState", state, "the FMUState") ||
+        !given(c, "fmi3SerializeFMUState", bytes, "the byte buffer"))
+        return fmi3Error;
     CHECKED(c, be.SerializeFMUState(inner, state, bytes, size));
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState *state) {
     INNER(c);
+    if (!given(c, "fmi3DeserializeFMUState", bytes, "the byte buffer") ||
+        !given(c, "fmi3DeserializeFMUState", state, "the FMUState argument"))
+        return fmi3Error;
     CHECKED(c, be.DeserializeFMUState(inner, bytes, size, state));
 }
 /* pythonfmu3 sets a flag only when the slave's do_step/update_discrete_states returns an object

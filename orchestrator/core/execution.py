@@ -255,7 +255,10 @@ class Execution:
         out = {}
         for v in self.fmus[component].md.modelVariables:
             if v.causality == "parameter" and v.start is not None:
-                out[v.name] = coerce(v, v.start, v.name, "modelDescription")
+                try:
+                    out[v.name] = coerce(v, v.start, v.name, "modelDescription")
+                except UserError:  # (a start value the FMU itself gives: its problem, kept as given)
+                    out[v.name] = v.start
         out.update(self.bound_values(component))
         return out
 
