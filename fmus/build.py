@@ -160,7 +160,11 @@ def bundle_name(spec: FmuSpec, fmi_version: str = "2.0") -> str:
 
 def fmu_path(out: Path, name: str, fmi_version: str = "2.0") -> Path:
     """Where :func:`build_all` puts FMU ``name`` of ``fmi_version`` under ``out``."""
-    return Path(out) / (f"{name}.fmu" if fmi_version == "2.0" else f"{FMI3_FOLDER}/{name}.fmu")
+    return _folder(out, fmi_version) / f"{name}.fmu"
+
+
+def _folder(out: Path, fmi_version: str) -> Path:
+    return Path(out) if fmi_version == "2.0" else Path(out) / FMI3_FOLDER
 
 
 def build_fmu(spec: FmuSpec, out: Path, layer: Path | None = None, fmi_version: str = "2.0") -> Path:
@@ -235,8 +239,7 @@ def build_all(
     with tempfile.TemporaryDirectory(prefix="iwm_native_") as tmp:
         for version in versions:
             layer = native.compile_layer(Path(tmp), fmi_version=version)
-            folder = fmu_path(out, "x", version).parent
-            built += [build_fmu(s, folder, layer, version) for s in specs]
+            built += [build_fmu(s, _folder(out, version), layer, version) for s in specs]
     return built
 
 

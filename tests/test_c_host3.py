@@ -20,7 +20,19 @@ import pytest
 from conftest import built_fmu
 from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
-from test_c_host import FMI_ERROR, INPUTS, NAMES, ODD, ODD_NAME, STEPS, H, bare_env, compile_c, values
+from test_c_host import (
+    FMI_ERROR,
+    INPUTS,
+    NAMES,
+    ODD,
+    ODD_NAME,
+    STEPS,
+    H,
+    bare_env,
+    compile_c,
+    run_host,
+    values,
+)
 
 from fmus import native
 
@@ -76,13 +88,6 @@ class Extracted:
             ",".join(str(self.vr[n]) for n in gets) or "-",
             ",".join(f"{self.vr[n]}={v!r}" for n, v in sets.items()) or "-",
         ]
-
-
-def run_host(
-    host: Path, fmus: list[list[str]], steps=STEPS, cycles=1, env=None
-) -> subprocess.CompletedProcess:
-    args = [str(host), str(steps), repr(H), str(cycles), *[a for f in fmus for a in f]]
-    return subprocess.run(args, capture_output=True, text=True, env=env or bare_env(), timeout=600)
 
 
 def errors(proc) -> list[str]:

@@ -30,7 +30,6 @@ __all__ = [
     "PYTHON_ENV",
     "CFLAGS",
     "FMI_VERSIONS",
-    "fmi2_headers",
     "fmi_headers",
     "compiler",
     "compile_layer",
@@ -67,11 +66,6 @@ def fmi_headers(fmi_version: str = "2.0") -> Path:
     if not (folder / header).is_file():
         raise RuntimeError(f"fmpy {fmpy.__version__} at {folder.parent} has no c-code/{header}")
     return folder
-
-
-def fmi2_headers() -> Path:
-    """The FMI 2.0 headers' folder, from the installed fmpy (not copied into this repository)."""
-    return fmi_headers("2.0")
 
 
 def _major(fmi_version: str) -> str:

@@ -130,7 +130,7 @@ def _description_3(slave) -> Element:
             causality=v.causality,
             variability=v.variability,
         )
-        initial = _initial(v) if v.causality != "independent" else None
+        initial = _initial(v)
         if initial:
             attrs["initial"] = initial
         if v.unit is not None:

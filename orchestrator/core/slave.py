@@ -32,8 +32,7 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from orchestrator.core.errors import SimulationError, UserError
-from orchestrator.core.fmufile import (  # noqa: F401 - re-exported: where they were found before
-    TOLERATED,
+from orchestrator.core.fmufile import (  # re-exported: where they were found before
     FmuFile,
     description_problems,
     input_aliases,

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from orchestrator.core.errors import UserError, one_line
+from orchestrator.core.fmufile import TOLERATED
 from orchestrator.core.simulation import RunSpec
-from orchestrator.core.slave import TOLERATED
 
 __all__ = ["Report", "TOLERATED", "validate", "fmu_problems"]
 
